@@ -1,0 +1,290 @@
+"""``cuprl/HUAUVNav-v0``: image-based mapless navigation of a hybrid aerial-underwater vehicle.
+
+Thin Gymnasium shells over :class:`cuprl.sim.simulator.Simulator`. The native vector env steps all N
+environments as tensors; the single env is the vector env with N = 1.
+
+## Observation space
+``Dict(rgb=Box(0, 255, (3k, H, W), uint8), depth=Box(0, 255, (k, H, W), uint8),
+pose=Box(lo, hi, (P,), float32))``
+with k = ``frame_stack`` (3, paper) frames, oldest first; RGB channels are (R, G, B) per frame; depth is
+``round(255 * d / 5 m)`` with invalid pixels 255; the pose vector is ``[d_t, yaw error, pitch to goal,
+z]`` (``pose="paper"``, P = 4) or the ref code's 9 values (``pose="ref9"``).
+
+## Action space
+``Box(-1, 1, (3,), float32)``: [forward speed, yaw rate, vertical speed], mapped to
+[0, 0.3] m/s, [-0.3, 0.3] rad/s, [-0.3, 0.3] m/s (paper). NaN/inf actions raise ``ActionError``.
+
+## Reward
+Paper eq. 3: +1 on arrival (d_t < 0.4 m), -1 on collision, else 0.1 * (d_{t-1} - d_t).
+
+## Episode end
+Terminated on collision (closer than 0.62 m to an obstacle or wall, z < -1.1 or z > 4.8), or, in
+scenario episodes, on arrival. In training episodes the goal respawns on arrival. Truncated after
+``max_episode_steps`` (1000). The vector env autoresets on the next step (Gymnasium's NEXT_STEP mode).
+
+## Info
+``position`` (N, 3), ``goal`` (N, 3), ``medium`` ("air"/"water"), ``distance``, ``min_obstacle_distance``
+(m), ``event`` ("none"/"arrived"/"collided"/"timeout"), ``episode_step``.
+
+## Arguments
+``world`` (name or path), ``device`` ("cpu"/"cuda"/"auto"), ``render_mode`` (None/"rgb_array"),
+``config`` (a full :class:`~cuprl.sim.simulator.SimConfig`), and shortcuts that override it:
+``dynamics``, ``scenario``, ``pose``, ``reward``, ``frame_stack``, ``max_episode_steps``, ``image_size``,
+``compile``, ``water``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+from torch import Tensor
+
+from cuprl.errors import ConfigError
+from cuprl.sim.simulator import SimConfig, SimState, Simulator, StepResult
+from cuprl.sim.task import EVENT_NAMES, pose_bounds
+
+_SHORTCUTS = ("dynamics", "scenario", "pose", "reward", "max_episode_steps", "image_size", "compile", "water")
+
+
+def resolve_device(device: str | torch.device) -> torch.device:
+    """'auto' -> CUDA when available, else CPU; anything else as given (CUDA checked)."""
+    if str(device) == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"device={device!r} but CUDA is not available here; use device='cpu' or 'auto'")
+    return dev
+
+
+def build_config(config: SimConfig | None = None, world: str | None = None, **shortcuts: Any) -> SimConfig:
+    """A :class:`SimConfig` from a base config, a world and the env's keyword shortcuts.
+
+    Raises:
+        ConfigError: on an unknown shortcut (with the valid ones).
+    """
+    cfg = config if config is not None else SimConfig()
+    unknown = set(shortcuts) - set(_SHORTCUTS)
+    if unknown:
+        raise ConfigError(
+            f"unknown env argument(s) {sorted(unknown)}; valid: world, device, render_mode, config, "
+            f"frame_stack, {', '.join(_SHORTCUTS)}"
+        )
+    if world is not None:
+        cfg = dataclasses.replace(cfg, world=str(world))
+    if "dynamics" in shortcuts:
+        cfg = dataclasses.replace(
+            cfg, dynamics=dataclasses.replace(cfg.dynamics, model=shortcuts["dynamics"])
+        )
+    task_changes = {k: shortcuts[k] for k in ("scenario", "pose", "reward") if k in shortcuts}
+    if task_changes:
+        cfg = dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, **task_changes))
+    if "max_episode_steps" in shortcuts:
+        cfg = dataclasses.replace(cfg, max_episode_steps=shortcuts["max_episode_steps"])
+    cam_changes: dict[str, Any] = {}
+    if "image_size" in shortcuts:
+        cam_changes.update(width_px=shortcuts["image_size"], height_px=shortcuts["image_size"])
+    for key in ("compile", "water"):
+        if key in shortcuts:
+            cam_changes[key] = shortcuts[key]
+    if cam_changes:
+        cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, **cam_changes))
+    return cfg
+
+
+@dataclass(frozen=True)
+class TensorObs:
+    """A batch of observations on the simulator's device.
+
+    Attributes:
+        rgb: (N, 3k, H, W) uint8. depth: (N, k, H, W) uint8. pose: (N, P) float32.
+        rgb_frame, depth_frame: the newest single frames, (N, 3, H, W) and (N, 1, H, W) uint8 (what a
+            frame-once replay stores).
+    """
+
+    rgb: Tensor
+    depth: Tensor
+    pose: Tensor
+    rgb_frame: Tensor
+    depth_frame: Tensor
+
+
+class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
+    """N environments stepping together as tensors. See the module docstring for spaces and rules."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 5, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        world: str | None = None,
+        device: str | torch.device = "cpu",
+        render_mode: str | None = None,
+        config: SimConfig | None = None,
+        frame_stack: int = 3,
+        **shortcuts: Any,
+    ) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ConfigError(f"num_envs={num_envs!r} must be an integer >= 1")
+        if not isinstance(frame_stack, int) or frame_stack < 1:
+            raise ConfigError(f"frame_stack={frame_stack!r} must be an integer >= 1")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode={render_mode!r}; choose None or 'rgb_array'")
+        self.sim_config = build_config(config, world, **shortcuts)
+        self.device = resolve_device(device)
+        self.sim = Simulator(self.sim_config, self.device)
+        self.num_envs = num_envs
+        self.frame_stack = frame_stack
+        self.render_mode = render_mode
+        cam, task_cfg = self.sim_config.camera, self.sim_config.task
+        h, w, k = cam.height_px, cam.width_px, frame_stack
+        self.single_observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, (3 * k, h, w), np.uint8),
+                "depth": spaces.Box(0, 255, (k, h, w), np.uint8),
+                "pose": spaces.Box(
+                    *map(np.float32, pose_bounds(task_cfg.pose, self.sim.geometry.half_width_m))
+                ),
+            }
+        )
+        self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, num_envs)
+        self._state: SimState | None = None
+        self._rgb: Tensor | None = None
+        self._depth: Tensor | None = None
+        self._needs_reset = torch.zeros(num_envs, dtype=torch.bool, device=self.device)
+        self._last: StepResult | None = None
+
+    # ------------------------------------------------------------------ tensor path
+    def reset_tensor(self, seed: int | None = None) -> tuple[TensorObs, dict[str, Any]]:
+        """Reset every env; observations stay on the device. Env i gets seed ``seed + i``."""
+        if seed is None and self._state is not None:
+            state, res = self.sim.reset(self._state, torch.ones(self.num_envs, dtype=torch.bool))
+        else:
+            if seed is None:
+                seed = int(np.random.SeedSequence().generate_state(1)[0] >> 1)
+            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(seed)
+            seeds = torch.arange(self.num_envs, dtype=torch.int64) + int(seed)
+            state, res = self.sim.init_state(seeds)
+        self._state = state
+        self._needs_reset = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        return self._record(res), self._info(res)
+
+    def step_tensor(
+        self, actions: Tensor | np.ndarray
+    ) -> tuple[TensorObs, Tensor, Tensor, Tensor, dict[str, Any]]:
+        """Step every env; rows that ended last step are reset instead (their action is ignored)."""
+        if self._state is None:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        actions = torch.as_tensor(actions, dtype=torch.float32, device=self.device)
+        self._state, res = self.sim.step(self._state, actions, self._needs_reset)
+        self._needs_reset = res.terminated | res.truncated
+        return self._record(res), res.reward, res.terminated, res.truncated, self._info(res)
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.reset_tensor(seed)
+        return self._to_numpy(obs), info
+
+    def step(self, actions):
+        obs, reward, terminated, truncated, info = self.step_tensor(actions)
+        return (
+            self._to_numpy(obs),
+            reward.cpu().numpy().astype(np.float64),
+            terminated.cpu().numpy(),
+            truncated.cpu().numpy(),
+            info,
+        )
+
+    def render(self):
+        """Env 0's camera view (RGB beside depth) over a top view of the arena; None without render_mode."""
+        if self.render_mode is None or self._last is None:
+            return None
+        from cuprl.viz import env_frame
+
+        return env_frame(self.sim, self._state, self._last, index=0)
+
+    # ------------------------------------------------------------------ internals
+    def _record(self, res: StepResult) -> TensorObs:
+        rgb_frame = res.frames.rgb
+        depth_frame = res.frames.depth[:, None]
+        k = self.frame_stack
+        reset = res.reset[:, None, None, None]
+        if self._rgb is None:
+            self._rgb = rgb_frame.repeat(1, k, 1, 1)
+            self._depth = depth_frame.repeat(1, k, 1, 1)
+        else:
+            rolled_rgb = torch.cat([self._rgb[:, 3:], rgb_frame], 1)
+            rolled_depth = torch.cat([self._depth[:, 1:], depth_frame], 1)
+            # A new episode's stack is its first frame repeated (no frames from the previous episode).
+            self._rgb = torch.where(reset, rgb_frame.repeat(1, k, 1, 1), rolled_rgb)
+            self._depth = torch.where(reset, depth_frame.repeat(1, k, 1, 1), rolled_depth)
+        self._last = res
+        return TensorObs(self._rgb, self._depth, res.pose, rgb_frame, depth_frame)
+
+    def _info(self, res: StepResult) -> dict[str, Any]:
+        state = self._state
+        pos = state.body.pos.cpu().numpy()
+        info = {
+            "position": pos,
+            "goal": state.goal.cpu().numpy(),
+            "medium": np.where(pos[:, 2] < 0.0, "water", "air"),
+            "distance": res.distance.cpu().numpy(),
+            "min_obstacle_distance": res.clearance.cpu().numpy(),
+            "event": np.asarray(EVENT_NAMES, dtype=object)[res.event.cpu().numpy()],
+            "episode_step": state.steps.cpu().numpy(),
+        }
+        everyone = np.ones(self.num_envs, dtype=bool)
+        info.update({f"_{key}": everyone for key in list(info)})
+        return info
+
+    @staticmethod
+    def _to_numpy(obs: TensorObs) -> dict[str, np.ndarray]:
+        return {
+            "rgb": obs.rgb.cpu().numpy(),
+            "depth": obs.depth.cpu().numpy(),
+            "pose": obs.pose.cpu().numpy(),
+        }
+
+
+class HUAUVNavEnv(gymnasium.Env):
+    """The single environment: the vector env with N = 1. See the module docstring."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        self._vec = HUAUVNavVectorEnv(num_envs=1, render_mode=render_mode, **kwargs)
+        self.render_mode = render_mode
+        self.observation_space = self._vec.single_observation_space
+        self.action_space = self._vec.single_action_space
+
+    @property
+    def sim(self) -> Simulator:
+        return self._vec.sim
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        obs, info = self._vec.reset(seed=seed)
+        return _first(obs), _first(info)
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32).reshape(1, 3)
+        # A single env is reset by its user, never autoreset.
+        self._vec._needs_reset[:] = False
+        obs, reward, terminated, truncated, info = self._vec.step(action)
+        return _first(obs), float(reward[0]), bool(terminated[0]), bool(truncated[0]), _first(info)
+
+    def render(self):
+        return self._vec.render()
+
+
+def _first(batch: dict[str, Any]) -> dict[str, Any]:
+    """Row 0 of a batched dict (dropping Gymnasium's ``_key`` masks)."""
+    return {k: v[0] for k, v in batch.items() if not k.startswith("_")}

@@ -1,0 +1,23 @@
+"""The error hierarchy. Every message names the bad value, where it came from, and the fix."""
+
+from __future__ import annotations
+
+
+class CuprlError(Exception):
+    """Base class of every error cuprl raises on purpose."""
+
+
+class ConfigError(CuprlError, ValueError):
+    """A configuration key or value is unknown, out of range, or conflicts with another."""
+
+
+class WorldFileError(CuprlError, ValueError):
+    """A world file is missing, unparsable, or has a bad field."""
+
+
+class ActionError(CuprlError, ValueError):
+    """An action is malformed (wrong shape, NaN or inf)."""
+
+
+class CheckpointError(CuprlError, RuntimeError):
+    """A checkpoint is missing, corrupt, or from an incompatible configuration."""

@@ -1,0 +1,333 @@
+"""The batched HUAUV simulator: N environments stepping together as tensors.
+
+State is a small dataclass of tensors with a leading N; :meth:`Simulator.step` takes a state and an
+action and returns the next state with the step's outputs, mutating nothing. Rows selected by
+``reset_mask`` are reset instead of stepped (Gymnasium's next-step autoreset), so every step renders
+the camera exactly once for all rows.
+
+Every random draw comes from the counter-based RNG (:mod:`cuprl.sim.rng`) keyed by the env's seed and
+episode, so env i's trajectory is the same whether it runs alone or in a batch of any size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import torch
+from torch import Tensor
+
+from cuprl.config import check_positive
+from cuprl.errors import ActionError, ConfigError
+from cuprl.sim import dynamics, rng, task
+from cuprl.sim.camera import Camera, CameraConfig, Frames
+from cuprl.sim.dynamics import BodyState, DynamicsConfig
+from cuprl.sim.task import TaskConfig
+from cuprl.sim.world import World, load_world
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that defines a simulated task.
+
+    Attributes:
+        world: a shipped world name or a path to a world file.
+        ctrl_dt_s: control period, one env step (ours: 0.2 s; the paper's 40 Hz is too short for the test
+            distances, and the ref code actually waits for a 5 Hz laser message per step).
+        max_episode_steps: truncation limit (paper: 1000).
+        dynamics: vehicle model and parameters.
+        camera: RGB-D camera and optics.
+        task: reward, termination and sampling.
+    """
+
+    world: str = "pool4"
+    ctrl_dt_s: float = 0.2
+    max_episode_steps: int = 1000
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+
+    def __post_init__(self) -> None:
+        check_positive("ctrl_dt_s", self.ctrl_dt_s)
+        if not isinstance(self.max_episode_steps, int) or self.max_episode_steps < 1:
+            raise ConfigError(f"max_episode_steps={self.max_episode_steps!r} must be an integer >= 1")
+        self.dynamics.substeps(self.ctrl_dt_s)  # raises unless ctrl_dt_s is a whole number of substeps
+
+
+@dataclass
+class SimState:
+    """Per-env state; every tensor has leading dimension N.
+
+    Attributes:
+        body: the vehicle (position, yaw, velocities, controller and disturbance states).
+        goal: (N, 3) m current goal.
+        prev_dist: (N,) m distance to the goal after the previous step (for the progress reward).
+        steps: (N,) int64 steps taken in the current episode.
+        episode: (N,) int64 episodes started by this env since its seed was set.
+        goals: (N,) int64 goals spawned in the current episode (1 after a reset).
+        seed: (N,) int64 the env's seed.
+    """
+
+    body: BodyState
+    goal: Tensor
+    prev_dist: Tensor
+    steps: Tensor
+    episode: Tensor
+    goals: Tensor
+    seed: Tensor
+
+    @property
+    def num_envs(self) -> int:
+        return int(self.goal.shape[0])
+
+    def where(self, mask: Tensor, other: SimState) -> SimState:
+        """Rows where ``mask`` (N,) is true take ``other``'s values."""
+        out = {}
+        for f in dataclasses.fields(self):
+            mine, theirs = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(mine, BodyState):
+                out[f.name] = mine.where(mask, theirs)
+            else:
+                out[f.name] = torch.where(mask.reshape(mask.shape + (1,) * (mine.dim() - 1)), theirs, mine)
+        return SimState(**out)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one step (or reset) produced, per env.
+
+    Attributes:
+        frames: the camera views after the step.
+        pose: (N, pose_dim) float32 pose vector.
+        reward: (N,) float32 (0 for rows that were reset).
+        terminated: (N,) bool: collision, or arrival in a scenario episode.
+        truncated: (N,) bool: the step limit was reached.
+        event: (N,) int64 one of :data:`cuprl.sim.task.EVENT_NAMES` indices.
+        distance: (N,) m to the goal (the goal before any respawn).
+        clearance: (N,) m to the nearest obstacle or wall surface.
+        reset: (N,) bool: the row was reset this call (its action was ignored).
+    """
+
+    frames: Frames
+    pose: Tensor
+    reward: Tensor
+    terminated: Tensor
+    truncated: Tensor
+    event: Tensor
+    distance: Tensor
+    clearance: Tensor
+    reset: Tensor
+
+
+class Simulator:
+    """N HUAUV navigation environments on one device.
+
+    Args:
+        cfg: the task definition.
+        device: "cpu", "cuda", or a torch.device.
+        world: an already-loaded world to use instead of ``cfg.world``.
+    """
+
+    def __init__(self, cfg: SimConfig, device: torch.device | str = "cpu", world: World | None = None):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.world = world if world is not None else load_world(cfg.world)
+        if cfg.task.scenario is not None and cfg.task.scenario not in self.world.scenarios:
+            raise ConfigError(
+                f"world '{self.world.name}' has no scenario '{cfg.task.scenario}'; "
+                f"it has: {', '.join(sorted(self.world.scenarios)) or 'none'}"
+            )
+        self.camera = Camera.for_world(self.world, cfg.camera, self.device)
+        self.geometry = self.camera.geometry
+
+    # ------------------------------------------------------------------ public API
+    def init_state(self, seeds: Tensor) -> tuple[SimState, StepResult]:
+        """Start every env's first episode.
+
+        Args:
+            seeds: (N,) int64 per-env seeds.
+
+        Returns:
+            The state and its observation (a :class:`StepResult` with zero reward and ``reset`` all true).
+        """
+        seeds = seeds.to(device=self.device, dtype=torch.int64)
+        n = seeds.shape[0]
+        zeros_i = torch.zeros(n, dtype=torch.int64, device=self.device)
+        blank = SimState(
+            body=BodyState.at_rest(torch.zeros(n, 3, device=self.device), torch.zeros(n, device=self.device)),
+            goal=torch.zeros(n, 3, device=self.device),
+            prev_dist=torch.zeros(n, device=self.device),
+            steps=zeros_i,
+            episode=zeros_i - 1,  # the reset below starts episode 0
+            goals=zeros_i,
+            seed=seeds,
+        )
+        state = self._reset_rows(blank, torch.ones(n, dtype=torch.bool, device=self.device))
+        return state, self._observe(state, torch.ones(n, dtype=torch.bool, device=self.device))
+
+    def reseed(self, state: SimState, mask: Tensor, seeds: Tensor) -> SimState:
+        """Give the rows in ``mask`` new seeds and restart their episode count; reset them next step."""
+        seeds = seeds.to(device=self.device, dtype=torch.int64)
+        new = dataclasses.replace(state, seed=seeds, episode=torch.full_like(state.episode, -1))
+        return state.where(mask.to(self.device), new)
+
+    def reset(self, state: SimState, mask: Tensor) -> tuple[SimState, StepResult]:
+        """Start a new episode in the rows selected by ``mask`` (N,) bool; render all rows."""
+        mask = mask.to(device=self.device, dtype=torch.bool)
+        state = self._reset_rows(state, mask)
+        return state, self._observe(state, mask)
+
+    def step(
+        self, state: SimState, action: Tensor, reset_mask: Tensor | None = None
+    ) -> tuple[SimState, StepResult]:
+        """Advance every env one control period.
+
+        Args:
+            state: current state.
+            action: (N, 3) in [-1, 1]: [forward, yaw rate, vertical] (paper order). Values outside are
+                clipped; NaN or inf raise :class:`~cuprl.errors.ActionError`.
+            reset_mask: (N,) bool rows to reset instead of step (their action is ignored).
+
+        Returns:
+            The next state and the step's outputs.
+        """
+        n = state.num_envs
+        action = self._check_action(action, n)
+        reset_mask = (
+            torch.zeros(n, dtype=torch.bool, device=self.device)
+            if reset_mask is None
+            else reset_mask.to(device=self.device, dtype=torch.bool)
+        )
+        cfg = self.cfg
+        key = rng.derive_key(state.seed, state.episode, rng.DISTURBANCE, state.steps)
+        noise = rng.normal(key, dynamics.DISTURBANCE_NOISE_DIM)
+        command = dynamics.action_to_command(action)
+        body = dynamics.step(cfg.dynamics, state.body, command, cfg.ctrl_dt_s, noise)
+
+        dist = task.distance(body.pos, state.goal)
+        clearance = self.geometry.sdf(body.pos)
+        crashed = task.collided(cfg.task, body.pos, clearance)
+        arrived = (dist < cfg.task.arrive_radius_m) & ~crashed
+        reward = task.reward(cfg.task, state.prev_dist, dist, arrived, crashed, body.pos[:, 2])
+        steps = state.steps + 1
+        terminated = crashed if cfg.task.respawn_goal else crashed | arrived
+        truncated = (steps >= cfg.max_episode_steps) & ~terminated
+        event = torch.full_like(steps, task.EVENT_NONE)
+        event = torch.where(truncated, task.EVENT_TIMEOUT, event)
+        event = torch.where(arrived, task.EVENT_ARRIVED, event)
+        event = torch.where(crashed, task.EVENT_COLLIDED, event)
+
+        stepped = SimState(
+            body=body,
+            goal=state.goal,
+            prev_dist=dist,
+            steps=steps,
+            episode=state.episode,
+            goals=state.goals,
+            seed=state.seed,
+        )
+        if cfg.task.respawn_goal:
+            stepped = self._respawn_goals(stepped, arrived & ~terminated)
+
+        new_state = self._reset_rows(stepped, reset_mask)
+        obs = self._observe(new_state, reset_mask)
+        keep = ~reset_mask
+        return new_state, dataclasses.replace(
+            obs,
+            reward=torch.where(keep, reward, 0.0),
+            terminated=terminated & keep,
+            truncated=truncated & keep,
+            event=torch.where(keep, event, task.EVENT_NONE),
+            distance=torch.where(keep, dist, obs.distance),
+            clearance=torch.where(keep, clearance, obs.clearance),
+        )
+
+    # ------------------------------------------------------------------ internals
+    def _check_action(self, action: Tensor, n: int) -> Tensor:
+        action = torch.as_tensor(action, dtype=torch.float32, device=self.device)
+        if action.shape != (n, 3):
+            raise ActionError(
+                f"action must have shape ({n}, 3) (forward, yaw rate, vertical); got {tuple(action.shape)}"
+            )
+        if not bool(torch.isfinite(action).all()):
+            bad = (~torch.isfinite(action)).any(-1).nonzero().flatten().tolist()
+            raise ActionError(
+                f"action has NaN or inf in env rows {bad[:10]}; actions must be finite, in [-1, 1]"
+            )
+        return action.clamp(-1.0, 1.0)
+
+    def _observe(self, state: SimState, reset: Tensor) -> StepResult:
+        body = state.body
+        frames = self.camera.render(body.pos, body.yaw, state.goal)
+        n = state.num_envs
+        zeros = torch.zeros(n, device=self.device)
+        false = torch.zeros(n, dtype=torch.bool, device=self.device)
+        return StepResult(
+            frames=frames,
+            pose=task.pose_vector(body.pos, body.yaw, state.goal, self.cfg.task.pose),
+            reward=zeros,
+            terminated=false,
+            truncated=false,
+            event=torch.zeros(n, dtype=torch.int64, device=self.device),
+            distance=task.distance(body.pos, state.goal),
+            clearance=self.geometry.sdf(body.pos),
+            reset=reset,
+        )
+
+    def _reset_rows(self, state: SimState, mask: Tensor) -> SimState:
+        """The state with a fresh episode in the rows of ``mask``."""
+        cfg = self.cfg.task
+        episode = state.episode + 1
+        seed = state.seed
+        if cfg.scenario is not None:
+            scen = self.world.scenario(cfg.scenario)
+            jitter = rng.uniform(rng.derive_key(seed, episode, rng.JITTER), 4) * 2.0 - 1.0
+            start = torch.tensor(scen.start, device=self.device) + cfg.start_jitter_m * jitter[:, :3]
+            yaw = scen.start_yaw + cfg.start_jitter_yaw_rad * jitter[:, 3]
+            goal = torch.tensor(scen.goal, device=self.device).expand_as(start)
+        else:
+            # Starts alternate air / water by episode (paper), offset by the seed so that a batch starts
+            # half in each medium; the first goal is in the other medium.
+            start_in_water = (episode + seed) % 2 == 1
+            start = task.sample_positions(
+                cfg, self.geometry, rng.derive_key(seed, episode, rng.START), start_in_water
+            )
+            yaw_u = rng.uniform(rng.derive_key(seed, episode, rng.START, 1), 1)[:, 0]
+            yaw = (2.0 * yaw_u - 1.0) * math.pi
+            goal = task.sample_positions(
+                cfg,
+                self.geometry,
+                rng.derive_key(seed, episode, rng.GOAL, 0),
+                ~start_in_water,
+                away_from=start,
+            )
+        body = BodyState.at_rest(start, yaw)
+        if self.cfg.dynamics.model == "hydrone" and self.cfg.dynamics.disturbances:
+            noise = rng.normal(
+                rng.derive_key(seed, episode, rng.DISTURBANCE, -1), dynamics.DISTURBANCE_NOISE_DIM
+            )
+            wind, current = dynamics.stationary_disturbances(self.cfg.dynamics.hydrone, noise)
+            body = dataclasses.replace(body, wind=wind, current=current)
+        fresh = SimState(
+            body=body,
+            goal=goal,
+            prev_dist=task.distance(start, goal),
+            steps=torch.zeros_like(state.steps),
+            episode=episode,
+            goals=torch.ones_like(state.goals),
+            seed=seed,
+        )
+        return state.where(mask, fresh)
+
+    def _respawn_goals(self, state: SimState, mask: Tensor) -> SimState:
+        """New goals, in alternating media, for the rows of ``mask`` that just arrived (training episodes)."""
+        goal_in_water = state.goal[:, 2] >= 0  # the next goal is in the other medium
+        key = rng.derive_key(state.seed, state.episode, rng.GOAL, state.goals)
+        goal = task.sample_positions(
+            self.cfg.task, self.geometry, key, goal_in_water, away_from=state.body.pos
+        )
+        respawned = dataclasses.replace(
+            state, goal=goal, prev_dist=task.distance(state.body.pos, goal), goals=state.goals + 1
+        )
+        return state.where(mask, respawned)

@@ -1,0 +1,200 @@
+"""The navigation task: pose vector, reward (paper eq. 3), collision, and start/goal sampling.
+
+Pure functions of batched tensors; the simulator strings them together.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from cuprl.config import check_choice
+from cuprl.errors import ConfigError
+from cuprl.sim import rng
+from cuprl.sim.dynamics import wrap_angle
+from cuprl.sim.geometry import SceneGeometry
+
+# Step events (info["event"]).
+EVENT_NONE = 0
+EVENT_ARRIVED = 1
+EVENT_COLLIDED = 2
+EVENT_TIMEOUT = 3
+EVENT_NAMES = ("none", "arrived", "collided", "timeout")
+
+POSE_MODES = ("paper", "ref9")
+REWARD_MODES = ("paper", "ref")
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """What the agent must do, and how it is scored.
+
+    Attributes:
+        scenario: None for training episodes (random starts and goals, the goal respawns on arrival);
+            "air-water" or "water-air" for the world's fixed evaluation scenario (episode ends on arrival).
+        pose: "paper" -> [d_t, yaw error, pitch to goal, z] (paper); "ref9" -> the ref code's 9 values
+            [yaw error, pitch, d_t, x, y, z, gx, gy, gz].
+        reward: "paper" (eq. 3) or "ref" (adds the ref code's surface-band and deep-water terms).
+        arrive_radius_m: goal reached when d_t < this (paper: 0.4).
+        collision_radius_m: collision when the center is closer than this to an obstacle or wall
+            (paper: 0.62).
+        floor_limit_z_m, ceiling_limit_z_m: collision below / above these heights (ref code).
+        reward_arrive, reward_collide, progress_scale: eq. 3's r_arrive, r_collide and c_navigating (paper).
+        air_z_m, water_z_m: height ranges of sampled starts and goals in each medium (paper / SPEC §6).
+        clearance_m: sampled starts and goals are at least this far from obstacles and walls (SPEC §6).
+        min_goal_distance_m: sampled goals are at least this far from the vehicle (ours).
+        start_jitter_m, start_jitter_yaw_rad: scenario start jitter, uniform +- (SPEC §9).
+        sample_candidates: candidates drawn per sampled position; the first valid one is kept (ours).
+    """
+
+    scenario: str | None = None
+    pose: str = "paper"
+    reward: str = "paper"
+    arrive_radius_m: float = 0.4
+    collision_radius_m: float = 0.62
+    floor_limit_z_m: float = -1.1
+    ceiling_limit_z_m: float = 4.8
+    reward_arrive: float = 1.0
+    reward_collide: float = -1.0
+    progress_scale: float = 0.1
+    air_z_m: tuple[float, float] = (0.2, 3.9)
+    water_z_m: tuple[float, float] = (-0.6, -0.2)
+    clearance_m: float = 1.0
+    min_goal_distance_m: float = 1.5
+    start_jitter_m: float = 0.1
+    start_jitter_yaw_rad: float = math.radians(5.0)
+    sample_candidates: int = 64
+
+    def __post_init__(self) -> None:
+        if self.scenario is not None:
+            check_choice("task.scenario", self.scenario, (None, "air-water", "water-air"))
+        check_choice("task.pose", self.pose, POSE_MODES)
+        check_choice("task.reward", self.reward, REWARD_MODES)
+        for name in ("air_z_m", "water_z_m"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ConfigError(
+                    f"task.{name}={getattr(self, name)!r} must be an increasing (low, high) pair"
+                )
+        if self.air_z_m[0] <= 0 or self.water_z_m[1] >= 0:
+            raise ConfigError("task.air_z_m must lie above z = 0 and task.water_z_m below it")
+        if not (self.floor_limit_z_m < self.water_z_m[0] and self.air_z_m[1] < self.ceiling_limit_z_m):
+            raise ConfigError("task: sampling ranges must lie inside (floor_limit_z_m, ceiling_limit_z_m)")
+        if self.sample_candidates < 1:
+            raise ConfigError(f"task.sample_candidates={self.sample_candidates} must be >= 1")
+
+    @property
+    def pose_dim(self) -> int:
+        """Length of the pose vector."""
+        return 4 if self.pose == "paper" else 9
+
+    @property
+    def respawn_goal(self) -> bool:
+        """Training episodes go on after an arrival with a new goal; scenario episodes end."""
+        return self.scenario is None
+
+
+def pose_bounds(mode: str, half_width_m: float) -> tuple[list[float], list[float]]:
+    """Loose (low, high) bounds of the pose vector inside an arena of the given half width."""
+    pi, half_pi, reach = math.pi, math.pi / 2, 2.0 * math.sqrt(3.0) * (half_width_m + 1.0)
+    if mode == "paper":
+        return [0.0, -pi, -half_pi, -2.0], [reach, pi, half_pi, 6.0]
+    xyz_lo, xyz_hi = [-half_width_m - 1, -half_width_m - 1, -2.0], [half_width_m + 1, half_width_m + 1, 6.0]
+    return [-pi, -half_pi, 0.0, *xyz_lo, *xyz_lo], [pi, half_pi, reach, *xyz_hi, *xyz_hi]
+
+
+def pose_vector(pos: Tensor, yaw: Tensor, goal: Tensor, mode: str = "paper") -> Tensor:
+    """The pose observation.
+
+    Args:
+        pos: (N, 3) m. yaw: (N,) rad. goal: (N, 3) m.
+        mode: "paper" or "ref9" (see :class:`TaskConfig`).
+
+    Returns:
+        (N, 4) or (N, 9) float32. Angles in rad: yaw error in (-pi, pi] (positive: goal to the left),
+        pitch to goal in [-pi/2, pi/2] (positive: goal above).
+    """
+    delta = goal - pos
+    horizontal = torch.sqrt(delta[:, 0] ** 2 + delta[:, 1] ** 2)
+    dist = torch.sqrt(horizontal**2 + delta[:, 2] ** 2)
+    yaw_err = wrap_angle(torch.atan2(delta[:, 1], delta[:, 0]) - yaw)
+    pitch = torch.atan2(delta[:, 2], horizontal)
+    if mode == "paper":
+        return torch.stack([dist, yaw_err, pitch, pos[:, 2]], -1)
+    return torch.cat([torch.stack([yaw_err, pitch, dist], -1), pos, goal], -1)
+
+
+def distance(pos: Tensor, goal: Tensor) -> Tensor:
+    """Euclidean distance (N,) between (N, 3) positions and goals."""
+    return (goal - pos).norm(dim=-1)
+
+
+def collided(cfg: TaskConfig, pos: Tensor, clearance: Tensor) -> Tensor:
+    """(N,) bool: too close to an obstacle or wall, or beyond the floor / ceiling limits (SPEC §3)."""
+    z = pos[:, 2]
+    return (clearance < cfg.collision_radius_m) | (z < cfg.floor_limit_z_m) | (z > cfg.ceiling_limit_z_m)
+
+
+def reward(
+    cfg: TaskConfig, prev_dist: Tensor, dist: Tensor, arrived: Tensor, crashed: Tensor, z: Tensor
+) -> Tensor:
+    """Paper eq. 3: +r_arrive on arrival, r_collide on collision, else c_navigating * (d_{t-1} - d_t).
+
+    With ``cfg.reward == "ref"`` the ref code's shaping is added: +-0.01 while in the band
+    -0.23 < z < -0.05 just below the surface (+ when the step made progress, - otherwise; the sign
+    rule is ours, the ref code's is not recoverable), and -0.1 when deeper than z = -0.75.
+
+    Args: all (N,); z in m. Returns (N,) float32.
+    """
+    progress = prev_dist - dist
+    r = torch.where(
+        arrived,
+        torch.full_like(dist, cfg.reward_arrive),
+        torch.where(crashed, torch.full_like(dist, cfg.reward_collide), cfg.progress_scale * progress),
+    )
+    if cfg.reward == "ref":
+        band = (z > -0.23) & (z < -0.05)
+        r = r + torch.where(band, torch.where(progress > 0, 0.01, -0.01), 0.0)
+        r = r + torch.where(z < -0.75, -0.1, 0.0)
+    return r
+
+
+def sample_positions(
+    cfg: TaskConfig,
+    geometry: SceneGeometry,
+    key: Tensor,
+    in_water: Tensor,
+    away_from: Tensor | None = None,
+) -> Tensor:
+    """Collision-free positions with ``cfg.clearance_m`` clearance, one per key, in the given medium.
+
+    Draws ``cfg.sample_candidates`` candidates per row from the counter-based RNG and keeps the first
+    that is clear of obstacles and walls (and, with ``away_from``, at least ``min_goal_distance_m`` from
+    it); if none is, the clearest candidate.
+
+    Args:
+        key: (N,) int64 RNG keys.
+        in_water: (N,) bool, which height range to draw from.
+        away_from: (N, 3) m or None.
+
+    Returns:
+        (N, 3) float32 m.
+    """
+    k = cfg.sample_candidates
+    u = rng.uniform(key, 3 * k).reshape(-1, k, 3)
+    half = geometry.half_width_m - cfg.clearance_m
+    lo = torch.where(in_water, cfg.water_z_m[0], cfg.air_z_m[0])[:, None]
+    hi = torch.where(in_water, cfg.water_z_m[1], cfg.air_z_m[1])[:, None]
+    cand = torch.stack(
+        [(2 * u[..., 0] - 1) * half, (2 * u[..., 1] - 1) * half, lo + u[..., 2] * (hi - lo)], -1
+    )
+    clear = geometry.sdf(cand)  # (N, k)
+    ok = clear >= cfg.clearance_m
+    if away_from is not None:
+        ok = ok & ((cand - away_from[:, None, :]).norm(dim=-1) >= cfg.min_goal_distance_m)
+    score = torch.where(ok, 1e3 - torch.arange(k, device=key.device, dtype=clear.dtype), clear)
+    best = score.argmax(-1)
+    return cand[torch.arange(cand.shape[0], device=key.device), best]
