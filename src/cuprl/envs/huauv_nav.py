@@ -46,7 +46,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from torch import Tensor
 
-from cuprl.errors import ConfigError
+from cuprl.errors import ActionError, ConfigError
 from cuprl.sim.simulator import SimConfig, SimState, Simulator, StepResult
 from cuprl.sim.task import EVENT_NAMES, pose_bounds
 
@@ -275,7 +275,12 @@ class HUAUVNavEnv(gymnasium.Env):
         return _first(obs), _first(info)
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float32).reshape(1, 3)
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (3,):
+            raise ActionError(
+                f"action must have shape (3,) (forward, yaw rate, vertical); got {action.shape}"
+            )
+        action = action[None]
         # A single env is reset by its user, never autoreset.
         self._vec._needs_reset[:] = False
         obs, reward, terminated, truncated, info = self._vec.step(action)

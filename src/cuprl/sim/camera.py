@@ -156,6 +156,7 @@ class Camera:
             raise ValueError(f"need {geometry.num_obstacles + 2} surface materials, got {len(self._labels)}")
         self._rays = body_rays(cfg, self.device)
         compile_ = (lambda fn: torch.compile(fn, dynamic=False)) if cfg.compile else (lambda fn: fn)
+        self._origins = compile_(geometry.local_origins)
         self._trace = compile_(self._trace_impl)
         self._surfaces = compile_(self._surfaces_impl)
         self._image = compile_(self._image_impl)
@@ -179,12 +180,13 @@ class Camera:
         """
         if pitch is None:
             pitch = torch.zeros_like(yaw)
-        rays = self._trace(pos, yaw, pitch, goal)
+        origins = self._origins(tuple(pos[:, i : i + 1] for i in range(3)))  # (P, 3, N, 1)
+        rays = self._trace(pos, yaw, pitch, goal, origins)
         surfaces = self._surfaces(pos, yaw, pitch, rays) if self.cfg.render_rgb else None
         rgb, depth, depth_m = self._image(pos, yaw, pitch, rays, surfaces)
         return Frames(rgb=rgb, depth=depth, depth_m=depth_m)
 
-    def _trace_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor) -> Tensor:
+    def _trace_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor, origins: Tensor) -> Tensor:
         """Distance and surface id of every pixel's nearest hit, packed as (2, N, M).
 
         The goal marker is surface :data:`GOAL_SURFACE`. This stage is the search over every primitive;
@@ -193,7 +195,7 @@ class Camera:
         """
         d = rotate_rays(self._rays, yaw, pitch)  # 3 x (N, M)
         o = tuple(pos[:, i : i + 1] for i in range(3))  # 3 x (N, 1)
-        t, surface = self.geometry.nearest(o, d)
+        t, surface = self.geometry.nearest(o, d, origins)
         half = (GOAL_HALF_M, GOAL_HALF_M, GOAL_HALF_M)
         goal_t, _ = ray_box(tuple(o[i] - goal[:, i : i + 1] for i in range(3)), d, half)
         on_goal = goal_t < t

@@ -81,7 +81,10 @@ def _dot3(v: V3, coeffs: tuple[float, float, float]) -> Tensor:
 
 # ---------------------------------------------------------------------- primitives in their own frame
 def ray_box(o: V3, d: V3, half: tuple[float, float, float]) -> tuple[Tensor, V3]:
-    """Entry of local rays into an axis-aligned box centred at the origin.
+    """Entry of local rays into an axis-aligned box centred at the origin (slab test).
+
+    Uses plain IEEE reciprocals: an axis-parallel ray gets +-inf slab distances, and the NaN of a ray
+    lying exactly in a slab plane fails the hit test, so no guard is needed (and none is paid for).
 
     Returns:
         (t, normal): t (...) m to the entry point, ``BIG`` on a miss or from inside; the local unit
@@ -89,7 +92,7 @@ def ray_box(o: V3, d: V3, half: tuple[float, float, float]) -> tuple[Tensor, V3]
     """
     t_near, t_far, per_axis = None, None, []
     for o_i, d_i, h in zip(o, d, half):
-        inv = _safe_inv(d_i)
+        inv = 1.0 / d_i
         t1 = (-h - o_i) * inv
         t2 = (h - o_i) * inv
         lo, hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
@@ -97,11 +100,9 @@ def ray_box(o: V3, d: V3, half: tuple[float, float, float]) -> tuple[Tensor, V3]
         t_near = lo if t_near is None else torch.maximum(t_near, lo)
         t_far = hi if t_far is None else torch.minimum(t_far, hi)
     hit = (t_near <= t_far) & (t_near > EPS_T)
-    t = torch.where(hit, t_near, torch.full_like(t_near, BIG))
+    t = torch.where(hit, t_near, BIG)
     # The entry face is the axis whose slab was entered last; its normal opposes the ray.
-    normal = tuple(
-        torch.where(lo == t_near, -torch.sign(d_i), torch.zeros_like(d_i)) for lo, d_i in zip(per_axis, d)
-    )
+    normal = tuple(torch.where(lo == t_near, -torch.sign(d_i), 0.0) for lo, d_i in zip(per_axis, d))
     return t, normal  # type: ignore[return-value]
 
 
@@ -113,11 +114,11 @@ def ray_cylinder(o: V3, d: V3, radius: float, half_length: float) -> tuple[Tenso
     b = ox * dx + oy * dy
     c = ox * ox + oy * oy - radius * radius
     disc = b * b - a * c
-    t_side = (-b - torch.sqrt(disc.clamp_min(0.0))) * _safe_inv(a)
+    t_side = (-b - torch.sqrt(disc.clamp_min(0.0))) / a
     side_ok = (disc >= 0) & (a > 1e-12) & (t_side > EPS_T) & ((oz + t_side * dz).abs() <= half_length)
     # The cap a ray can enter through faces its origin: -h for upward rays, +h for downward ones.
     cap_z = torch.where(dz > 0, -half_length, half_length)
-    t_cap = (cap_z - oz) * _safe_inv(dz)
+    t_cap = (cap_z - oz) / dz
     cx = ox + t_cap * dx
     cy = oy + t_cap * dy
     cap_ok = (t_cap > EPS_T) & (cx * cx + cy * cy <= radius * radius) & (dz.abs() > 1e-12)
@@ -269,19 +270,31 @@ class SceneGeometry:
         return torch.minimum(self.obstacle_sdf(p), self.wall_sdf(p))
 
     # ------------------------------------------------------------------ rays
-    def nearest(self, o: V3, d: V3) -> tuple[Tensor, Tensor]:
+    def local_origins(self, o: V3) -> Tensor:
+        """Ray origins in every primitive's frame, stacked as (P, 3, ...).
+
+        Camera rays of one env share an origin; transforming it once per env (instead of once per
+        pixel inside the fused search kernel) is a large saving. Pass the result to :meth:`nearest`.
+        """
+        if not self.primitives:
+            return torch.zeros((0, 3, *o[0].shape), device=o[0].device, dtype=o[0].dtype)
+        return torch.stack([torch.stack(prim.point_to_local(o)) for prim in self.primitives])
+
+    def nearest(self, o: V3, d: V3, local_origins: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """Distance and id of the nearest surface along world rays.
 
         Args:
             o: ray origins, 3 tensors (x, y, z) broadcastable to one shape (...), inside the arena.
             d: unit ray directions, 3 tensors broadcastable with ``o``.
+            local_origins: ``local_origins(o)``, if already computed.
 
         Returns:
             (t, surface), each (...): see :class:`Hit`.
         """
         best_t, best_s = self._arena(o, d)
-        for prim in self.primitives:
-            lo, ld = prim.point_to_local(o), prim.dir_to_local(d)
+        for k, prim in enumerate(self.primitives):
+            lo = prim.point_to_local(o) if local_origins is None else tuple(local_origins[k])
+            ld = prim.dir_to_local(d)
             if prim.kind == "box":
                 t, _ = ray_box(lo, ld, prim.size)
             elif prim.kind == "cylinder":

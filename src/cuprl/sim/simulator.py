@@ -49,6 +49,13 @@ class SimConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
 
     def __post_init__(self) -> None:
+        for name, kind in (("dynamics", DynamicsConfig), ("camera", CameraConfig), ("task", TaskConfig)):
+            if not isinstance(getattr(self, name), kind):
+                raise ConfigError(
+                    f"SimConfig.{name} must be a table of {kind.__name__} fields, got {getattr(self, name)!r}"
+                )
+        if not isinstance(self.world, str):
+            raise ConfigError(f"SimConfig.world must be a world name or path string, got {self.world!r}")
         check_positive("ctrl_dt_s", self.ctrl_dt_s)
         if not isinstance(self.max_episode_steps, int) or self.max_episode_steps < 1:
             raise ConfigError(f"max_episode_steps={self.max_episode_steps!r} must be an integer >= 1")

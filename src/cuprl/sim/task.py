@@ -69,6 +69,12 @@ class TaskConfig:
     sample_candidates: int = 64
 
     def __post_init__(self) -> None:
+        for name in ("air_z_m", "water_z_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (tuple, list)) and len(value) == 2):
+                raise ConfigError(f"task.{name}={value!r} must be a (low, high) pair in m")
+            # TOML gives lists; keep tuples so the frozen config stays hashable.
+            object.__setattr__(self, name, (float(value[0]), float(value[1])))
         if self.scenario is not None:
             check_choice("task.scenario", self.scenario, (None, "air-water", "water-air"))
         check_choice("task.pose", self.pose, POSE_MODES)
@@ -143,7 +149,7 @@ def reward(
 ) -> Tensor:
     """Paper eq. 3: +r_arrive on arrival, r_collide on collision, else c_navigating * (d_{t-1} - d_t).
 
-    With ``cfg.reward == "ref"`` the ref code's shaping is added: +-0.01 while in the band
+    With ``cfg.reward == "ref"`` the ref code's shaping is added to navigating steps: +-0.01 in the band
     -0.23 < z < -0.05 just below the surface (+ when the step made progress, - otherwise; the sign
     rule is ours, the ref code's is not recoverable), and -0.1 when deeper than z = -0.75.
 
@@ -156,9 +162,11 @@ def reward(
         torch.where(crashed, torch.full_like(dist, cfg.reward_collide), cfg.progress_scale * progress),
     )
     if cfg.reward == "ref":
-        band = (z > -0.23) & (z < -0.05)
+        # Shaping applies to the navigating branch only; arrival and collision keep their exact values.
+        navigating = ~arrived & ~crashed
+        band = navigating & (z > -0.23) & (z < -0.05)
         r = r + torch.where(band, torch.where(progress > 0, 0.01, -0.01), 0.0)
-        r = r + torch.where(z < -0.75, -0.1, 0.0)
+        r = r + torch.where(navigating & (z < -0.75), -0.1, 0.0)
     return r
 
 

@@ -1,0 +1,81 @@
+"""Shared factories for the simulator and env tests: small images everywhere (rendering is the cost)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from cuprl.sim.camera import CameraConfig
+from cuprl.sim.dynamics import DynamicsConfig
+from cuprl.sim.simulator import SimConfig, Simulator
+from cuprl.sim.task import TaskConfig
+
+SMALL_PX = 16
+
+
+@pytest.fixture
+def make_sim():
+    """``make_sim(world, model, *, image_px, task=TaskConfig kwargs, **SimConfig kwargs) -> Simulator``."""
+
+    def make(
+        world: str = "pool4",
+        model: str = "kinematic",
+        *,
+        image_px: int = SMALL_PX,
+        disturbances: bool = True,
+        task: dict[str, Any] | None = None,
+        **cfg: Any,
+    ) -> Simulator:
+        config = SimConfig(
+            world=world,
+            dynamics=DynamicsConfig(model=model, disturbances=disturbances),
+            camera=CameraConfig(width_px=image_px, height_px=image_px),
+            task=TaskConfig(**(task or {})),
+            **cfg,
+        )
+        return Simulator(config)
+
+    return make
+
+
+@pytest.fixture
+def make_env():
+    """``make_env(**kwargs)``: the single env with 16 x 16 images unless ``image_size`` is given."""
+    import gymnasium
+
+    import cuprl  # noqa: F401  (registers cuprl/HUAUVNav-v0)
+
+    made = []
+
+    def make(**kwargs: Any):
+        kwargs.setdefault("image_size", SMALL_PX)
+        env = gymnasium.make("cuprl/HUAUVNav-v0", **kwargs)
+        made.append(env)
+        return env
+
+    yield make
+    for env in made:
+        env.close()
+
+
+@pytest.fixture
+def make_vec():
+    """``make_vec(num_envs, **kwargs)``: the native vector env with 16 x 16 images unless told."""
+    import gymnasium
+
+    import cuprl  # noqa: F401
+
+    made = []
+
+    def make(num_envs: int = 3, **kwargs: Any):
+        kwargs.setdefault("image_size", SMALL_PX)
+        env = gymnasium.make_vec(
+            "cuprl/HUAUVNav-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+        )
+        made.append(env)
+        return env
+
+    yield make
+    for env in made:
+        env.close()
