@@ -85,14 +85,14 @@ def build_config(config: SimConfig | None = None, world: str | None = None, **sh
     task_changes = {k: shortcuts[k] for k in ("scenario", "pose", "reward") if k in shortcuts}
     if task_changes:
         cfg = dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, **task_changes))
-    if "max_episode_steps" in shortcuts:
-        cfg = dataclasses.replace(cfg, max_episode_steps=shortcuts["max_episode_steps"])
+    for key in ("max_episode_steps", "compile"):
+        if key in shortcuts:
+            cfg = dataclasses.replace(cfg, **{key: shortcuts[key]})
     cam_changes: dict[str, Any] = {}
     if "image_size" in shortcuts:
         cam_changes.update(width_px=shortcuts["image_size"], height_px=shortcuts["image_size"])
-    for key in ("compile", "water"):
-        if key in shortcuts:
-            cam_changes[key] = shortcuts[key]
+    if "water" in shortcuts:
+        cam_changes["water"] = shortcuts["water"]
     if cam_changes:
         cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, **cam_changes))
     return cfg

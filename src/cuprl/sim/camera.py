@@ -36,7 +36,6 @@ class CameraConfig:
         water: water preset name (:data:`cuprl.sim.optics.WATER_PRESETS`).
         lighting: sun, sky and ambient light.
         render_rgb, render_depth: switch each image off to save work (an off image comes back empty).
-        compile: run the whole render under ``torch.compile`` (fast steady state, tens of seconds to build).
     """
 
     width_px: int = 100
@@ -48,7 +47,6 @@ class CameraConfig:
     lighting: shading.Lighting = field(default_factory=shading.Lighting)
     render_rgb: bool = True
     render_depth: bool = True
-    compile: bool = False
 
     def __post_init__(self) -> None:
         for name in ("width_px", "height_px"):
@@ -140,10 +138,17 @@ class Camera:
             then the wall, then the floor (see :func:`surface_materials`).
         cfg: camera configuration.
         device: where the images are rendered.
+        compile: run the render stages under ``torch.compile`` (several times faster in steady state;
+            tens of seconds to build the first time for each batch size).
     """
 
     def __init__(
-        self, geometry: SceneGeometry, materials, cfg: CameraConfig, device: torch.device | str = "cpu"
+        self,
+        geometry: SceneGeometry,
+        materials,
+        cfg: CameraConfig,
+        device: torch.device | str = "cpu",
+        compile: bool = False,
     ):
         self.geometry = geometry
         self.cfg = cfg
@@ -155,16 +160,18 @@ class Camera:
         if len(self._labels) != geometry.num_obstacles + 2:
             raise ValueError(f"need {geometry.num_obstacles + 2} surface materials, got {len(self._labels)}")
         self._rays = body_rays(cfg, self.device)
-        compile_ = (lambda fn: torch.compile(fn, dynamic=False)) if cfg.compile else (lambda fn: fn)
+        compile_ = (lambda fn: torch.compile(fn, dynamic=False)) if compile else (lambda fn: fn)
         self._origins = compile_(geometry.local_origins)
         self._trace = compile_(self._trace_impl)
         self._surfaces = compile_(self._surfaces_impl)
         self._image = compile_(self._image_impl)
 
     @classmethod
-    def for_world(cls, world, cfg: CameraConfig, device: torch.device | str = "cpu") -> Camera:
+    def for_world(
+        cls, world, cfg: CameraConfig, device: torch.device | str = "cpu", compile: bool = False
+    ) -> Camera:
         """A camera for a :class:`cuprl.sim.world.World`."""
-        return cls(SceneGeometry.from_world(world), surface_materials(world), cfg, device)
+        return cls(SceneGeometry.from_world(world), surface_materials(world), cfg, device, compile)
 
     def render(self, pos: Tensor, yaw: Tensor, goal: Tensor, pitch: Tensor | None = None) -> Frames:
         """Render the views of N cameras.

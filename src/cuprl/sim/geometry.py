@@ -101,9 +101,14 @@ def ray_box(o: V3, d: V3, half: tuple[float, float, float]) -> tuple[Tensor, V3]
         t_far = hi if t_far is None else torch.minimum(t_far, hi)
     hit = (t_near <= t_far) & (t_near > EPS_T)
     t = torch.where(hit, t_near, BIG)
-    # The entry face is the axis whose slab was entered last; its normal opposes the ray.
-    normal = tuple(torch.where(lo == t_near, -torch.sign(d_i), 0.0) for lo, d_i in zip(per_axis, d))
-    return t, normal  # type: ignore[return-value]
+    # The entry face is the axis whose slab was entered last; its normal opposes the ray. Through an
+    # edge or corner several slabs tie: the first of them is taken, so the normal stays unit length.
+    normal, taken = [], None
+    for lo, d_i in zip(per_axis, d):
+        this = lo == t_near if taken is None else (lo == t_near) & ~taken
+        normal.append(torch.where(this, -torch.sign(d_i), 0.0))
+        taken = this if taken is None else taken | this
+    return t, tuple(normal)  # type: ignore[return-value]
 
 
 def ray_cylinder(o: V3, d: V3, radius: float, half_length: float) -> tuple[Tensor, V3]:
@@ -115,13 +120,16 @@ def ray_cylinder(o: V3, d: V3, radius: float, half_length: float) -> tuple[Tenso
     c = ox * ox + oy * oy - radius * radius
     disc = b * b - a * c
     t_side = (-b - torch.sqrt(disc.clamp_min(0.0))) / a
-    side_ok = (disc >= 0) & (a > 1e-12) & (t_side > EPS_T) & ((oz + t_side * dz).abs() <= half_length)
+    # The side and cap tests meet at the rim; a relative slack of 1e-6 there keeps a ray aimed exactly
+    # at the rim from failing both by one rounding.
+    rim_h, rim_r2 = half_length * (1.0 + 1e-6), radius * radius * (1.0 + 2e-6)
+    side_ok = (disc >= 0) & (a > 1e-12) & (t_side > EPS_T) & ((oz + t_side * dz).abs() <= rim_h)
     # The cap a ray can enter through faces its origin: -h for upward rays, +h for downward ones.
     cap_z = torch.where(dz > 0, -half_length, half_length)
     t_cap = (cap_z - oz) / dz
     cx = ox + t_cap * dx
     cy = oy + t_cap * dy
-    cap_ok = (t_cap > EPS_T) & (cx * cx + cy * cy <= radius * radius) & (dz.abs() > 1e-12)
+    cap_ok = (t_cap > EPS_T) & (cx * cx + cy * cy <= rim_r2) & (dz.abs() > 1e-12)
     big = torch.full_like(t_side, BIG)
     t_side = torch.where(side_ok, t_side, big)
     t_cap = torch.where(cap_ok, t_cap, big)
@@ -354,8 +362,10 @@ class SceneGeometry:
         P = self.num_obstacles
         ox, oy, oz = o
         dx, dy, dz = d
-        tx = (torch.where(dx > 0, hw, -hw) - ox) * _safe_inv(dx)
-        ty = (torch.where(dy > 0, hw, -hw) - oy) * _safe_inv(dy)
+        # Slab exits: the larger of the two face distances per axis. A zero component gives +-inf for
+        # the two faces (the origin is strictly inside), so the exit is +inf, whatever the zero's sign.
+        tx = torch.maximum((hw - ox) / dx, (-hw - ox) / dx)
+        ty = torch.maximum((hw - oy) / dy, (-hw - oy) / dy)
         t_wall = torch.minimum(tx, ty)
         # Above the wall top the ray flies out to the sky.
         t_wall = torch.where(oz + t_wall * dz <= self.wall_top_z_m, t_wall, BIG)

@@ -77,11 +77,12 @@ def water_path_length(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> Tensor:
         dir_z: (...) vertical component of the unit direction.
         t: (...) m, segment length along the ray.
     """
-    safe = torch.where(dir_z.abs() < 1e-12, torch.full_like(dir_z, 1e-12), dir_z)
-    s_cross = (-origin_z / safe).clamp_min(0.0)  # where the ray meets z = 0 (huge if parallel)
-    going_down = dir_z < 0
+    going_up, going_down = dir_z > 0, dir_z < 0
+    # Where the ray meets z = 0; only used when it moves towards the surface, so a level ray (dir_z = 0)
+    # never divides by zero and stays in the medium it starts in.
+    s_cross = (-origin_z / torch.where(going_up | going_down, dir_z, 1.0)).clamp_min(0.0)
     # Starting below: in water until the crossing (if going up) or for the whole segment.
-    from_below = torch.where(going_down, t, torch.minimum(t, s_cross))
+    from_below = torch.where(going_up, torch.minimum(t, s_cross), t)
     # Starting above: in water after the crossing, if going down.
     from_above = torch.where(going_down, (t - s_cross).clamp_min(0.0), torch.zeros_like(t))
     return torch.where(origin_z < 0, from_below, from_above)

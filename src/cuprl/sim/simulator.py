@@ -12,6 +12,7 @@ episode, so env i's trajectory is the same whether it runs alone or in a batch o
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -39,6 +40,8 @@ class SimConfig:
         dynamics: vehicle model and parameters.
         camera: RGB-D camera and optics.
         task: reward, termination and sampling.
+        compile: run rendering and physics under ``torch.compile`` (several times faster in steady
+            state; tens of seconds to build per batch size; off for tests and short runs).
     """
 
     world: str = "pool4"
@@ -47,6 +50,7 @@ class SimConfig:
     dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
+    compile: bool = False
 
     def __post_init__(self) -> None:
         for name, kind in (("dynamics", DynamicsConfig), ("camera", CameraConfig), ("task", TaskConfig)):
@@ -145,8 +149,10 @@ class Simulator:
                 f"world '{self.world.name}' has no scenario '{cfg.task.scenario}'; "
                 f"it has: {', '.join(sorted(self.world.scenarios)) or 'none'}"
             )
-        self.camera = Camera.for_world(self.world, cfg.camera, self.device)
+        self.camera = Camera.for_world(self.world, cfg.camera, self.device, compile=cfg.compile)
         self.geometry = self.camera.geometry
+        physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
+        self._physics = torch.compile(physics, dynamic=False) if cfg.compile else physics
 
     # ------------------------------------------------------------------ public API
     def init_state(self, seeds: Tensor) -> tuple[SimState, StepResult]:
@@ -210,7 +216,7 @@ class Simulator:
         key = rng.derive_key(state.seed, state.episode, rng.DISTURBANCE, state.steps)
         noise = rng.normal(key, dynamics.DISTURBANCE_NOISE_DIM)
         command = dynamics.action_to_command(action)
-        body = dynamics.step(cfg.dynamics, state.body, command, cfg.ctrl_dt_s, noise)
+        body = self._physics(body=state.body, command=command, noise=noise)
 
         dist = task.distance(body.pos, state.goal)
         clearance = self.geometry.sdf(body.pos)
@@ -234,10 +240,11 @@ class Simulator:
             goals=state.goals,
             seed=state.seed,
         )
-        if cfg.task.respawn_goal:
-            stepped = self._respawn_goals(stepped, arrived & ~terminated)
-
-        new_state = self._reset_rows(stepped, reset_mask)
+        respawn = arrived & ~terminated
+        # Resampling is skipped when no row needs it (the common case); the check costs one sync.
+        if cfg.task.respawn_goal and bool(respawn.any()):
+            stepped = self._respawn_goals(stepped, respawn)
+        new_state = self._reset_rows(stepped, reset_mask) if bool(reset_mask.any()) else stepped
         obs = self._observe(new_state, reset_mask)
         keep = ~reset_mask
         return new_state, dataclasses.replace(
