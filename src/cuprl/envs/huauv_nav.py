@@ -215,31 +215,23 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
     def _record(self, res: StepResult) -> TensorObs:
         rgb_frame = res.frames.rgb
         depth_frame = res.frames.depth[:, None]
-        k = self.frame_stack
-        reset = res.reset[:, None, None, None]
-        if self._rgb is None:
-            self._rgb = rgb_frame.repeat(1, k, 1, 1)
-            self._depth = depth_frame.repeat(1, k, 1, 1)
-        else:
-            rolled_rgb = torch.cat([self._rgb[:, 3:], rgb_frame], 1)
-            rolled_depth = torch.cat([self._depth[:, 1:], depth_frame], 1)
-            # A new episode's stack is its first frame repeated (no frames from the previous episode).
-            self._rgb = torch.where(reset, rgb_frame.repeat(1, k, 1, 1), rolled_rgb)
-            self._depth = torch.where(reset, depth_frame.repeat(1, k, 1, 1), rolled_depth)
+        self._rgb = _push_frame(self._rgb, rgb_frame, res.reset, self.frame_stack)
+        self._depth = _push_frame(self._depth, depth_frame, res.reset, self.frame_stack)
         self._last = res
         return TensorObs(self._rgb, self._depth, res.pose, rgb_frame, depth_frame)
 
     def _info(self, res: StepResult) -> dict[str, Any]:
         state = self._state
-        pos = state.body.pos.cpu().numpy()
+        # Copies: state tensors can live on across steps, and users keep what they are given.
+        pos = _numpy(state.body.pos)
         info = {
             "position": pos,
-            "goal": state.goal.cpu().numpy(),
+            "goal": _numpy(state.goal),
             "medium": np.where(pos[:, 2] < 0.0, "water", "air"),
-            "distance": res.distance.cpu().numpy(),
-            "min_obstacle_distance": res.clearance.cpu().numpy(),
+            "distance": _numpy(res.distance),
+            "min_obstacle_distance": _numpy(res.clearance),
             "event": np.asarray(EVENT_NAMES, dtype=object)[res.event.cpu().numpy()],
-            "episode_step": state.steps.cpu().numpy(),
+            "episode_step": _numpy(state.steps),
         }
         everyone = np.ones(self.num_envs, dtype=bool)
         info.update({f"_{key}": everyone for key in list(info)})
@@ -288,6 +280,28 @@ class HUAUVNavEnv(gymnasium.Env):
 
     def render(self):
         return self._vec.render()
+
+
+def _numpy(t: Tensor) -> np.ndarray:
+    """A NumPy copy of a tensor (never a view of simulator state)."""
+    return t.detach().cpu().numpy().copy()
+
+
+def _push_frame(stack: Tensor | None, frame: Tensor, reset: Tensor, k: int) -> Tensor:
+    """The frame stack (N, k*C, H, W) with ``frame`` (N, C, H, W) appended as the newest, oldest first.
+
+    Rows in ``reset`` (N,) start over: their stack is ``frame`` repeated, with no frame from the previous
+    episode. A new tensor is returned (observations handed out earlier are never modified); only the
+    reset rows are rewritten, since a full-size select over the stacks costs more than the rendering.
+    """
+    if stack is None:
+        return frame.repeat(1, k, 1, 1)
+    c = frame.shape[1]
+    out = torch.cat([stack[:, c:], frame], 1)
+    rows = reset.nonzero().flatten()
+    if rows.numel():
+        out[rows] = frame[rows].repeat(1, k, 1, 1)
+    return out
 
 
 def _first(batch: dict[str, Any]) -> dict[str, Any]:

@@ -40,8 +40,8 @@ class SimConfig:
         dynamics: vehicle model and parameters.
         camera: RGB-D camera and optics.
         task: reward, termination and sampling.
-        compile: run rendering and physics under ``torch.compile`` (several times faster in steady
-            state; tens of seconds to build per batch size; off for tests and short runs).
+        compile: render under ``torch.compile`` (several times faster in steady state; tens of seconds
+            to build per batch size; off for tests and short runs).
     """
 
     world: str = "pool4"
@@ -151,8 +151,8 @@ class Simulator:
             )
         self.camera = Camera.for_world(self.world, cfg.camera, self.device, compile=cfg.compile)
         self.geometry = self.camera.geometry
-        physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
-        self._physics = torch.compile(physics, dynamic=False) if cfg.compile else physics
+        # Physics stays eager: its 20 unrolled substeps take minutes to compile for a few ms of work.
+        self._physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
 
     # ------------------------------------------------------------------ public API
     def init_state(self, seeds: Tensor) -> tuple[SimState, StepResult]:
