@@ -1,0 +1,338 @@
+"""The ``cuprl`` command line: parse arguments, call the library, print what was written.
+
+Subcommands: ``render`` (camera views and maps of a world), ``bench sim`` (simulator throughput),
+``demo`` (renders plus a scripted episode as a GIF), ``worlds`` (the shipped worlds). Errors cuprl
+raises on purpose (:class:`cuprl.errors.CuprlError`) print one ``error: ...`` line and exit with 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from cuprl.errors import ConfigError, CuprlError
+
+POSE_FORMAT = "X,Y,Z,YAW[,PITCH] (m, m, m, rad[, rad]; e.g. 3.6,-3.2,2.5,2.39 or 0,0,0.15,0,-0.6)"
+
+
+# ---------------------------------------------------------------------- argument checks
+def _parse_numbers(
+    flag: str, text: str, names: Sequence[str], n_required: int, fmt: str
+) -> tuple[float, ...]:
+    """Comma-separated finite floats, ``n_required`` to ``len(names)`` of them; ConfigError otherwise."""
+    parts = [p.strip() for p in text.split(",")]
+    if not n_required <= len(parts) <= len(names):
+        raise ConfigError(f"{flag} {text!r} has {len(parts)} value(s); expected {fmt}")
+    values = []
+    for name, part in zip(names, parts):
+        try:
+            value = float(part)
+        except ValueError:
+            raise ConfigError(f"{flag} {text!r}: {name}={part!r} is not a number; expected {fmt}") from None
+        if not math.isfinite(value):
+            raise ConfigError(f"{flag} {text!r}: {name}={part!r} must be finite; expected {fmt}")
+        values.append(value)
+    return tuple(values)
+
+
+def parse_pose(text: str) -> tuple[float, ...]:
+    """``"x,y,z,yaw[,pitch]"`` -> 4 or 5 floats (m, rad).
+
+    Raises:
+        ConfigError: naming the bad value and the expected format.
+    """
+    values = _parse_numbers("--pose", text, ("X", "Y", "Z", "YAW", "PITCH"), 4, POSE_FORMAT)
+    if len(values) == 5 and not abs(values[4]) < math.pi / 2:
+        raise ConfigError(f"--pose {text!r}: PITCH={values[4]} rad must lie in (-pi/2, pi/2)")
+    return values
+
+
+def check_pose_in_arena(world, pose: Sequence[float]) -> None:
+    """Raise ConfigError unless the camera position is inside the arena and outside every obstacle."""
+    import torch
+
+    from cuprl.sim.geometry import SceneGeometry
+
+    x, y, z = pose[:3]
+    arena = world.arena
+    half = arena.half_width_m
+    if not (abs(x) < half and abs(y) < half and arena.floor_z_m < z < arena.wall_top_z_m):
+        raise ConfigError(
+            f"--pose position ({x}, {y}, {z}) m is outside the arena of world '{world.name}': "
+            f"need |x|, |y| < {half} and {arena.floor_z_m} < z < {arena.wall_top_z_m}"
+        )
+    inside = float(SceneGeometry.from_world(world).obstacle_sdf(torch.tensor([[x, y, z]])).item())
+    if inside < 0:
+        raise ConfigError(f"--pose position ({x}, {y}, {z}) m is inside an obstacle of world '{world.name}'")
+
+
+def _image_size(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 8 <= value <= 1024:
+        raise argparse.ArgumentTypeError(f"{value} must be in [8, 1024] pixels")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
+    return value
+
+
+# ---------------------------------------------------------------------- commands
+def cmd_render(args: argparse.Namespace) -> int:
+    from cuprl import viz
+    from cuprl.sim.world import load_world
+
+    world = load_world(args.world)
+    if args.pose is not None:
+        pose = parse_pose(args.pose)
+        check_pose_in_arena(world, pose)
+        out = Path(args.out)
+        if out.suffix.lower() != ".png":
+            raise ConfigError(f"--out {str(out)!r}: with --pose, --out is the PNG file to write (name.png)")
+        goal = _parse_numbers("--goal", args.goal, "XYZ", 3, "X,Y,Z in m") if args.goal else None
+        print(viz.render_pose(world, pose, out, goal, args.image_size, args.water, args.scale))
+        return 0
+    if args.goal:
+        raise ConfigError("--goal only applies with --pose (the standard views use the scenarios' goals)")
+    for path in viz.render_world(world, args.out, args.image_size, args.water, args.scale):
+        print(path)
+    return 0
+
+
+def cmd_bench_sim(args: argparse.Namespace) -> int:
+    from cuprl import bench
+
+    with _torch_threads(args.threads):
+        results = [_bench_sim_one(args, n) for n in args.num_envs]
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(results[0] if len(results) == 1 else results, indent=2) + "\n")
+        print(f"wrote {path}")
+    if args.markdown:
+        print(f"updated {bench.update_markdown(args.markdown, results)}")
+    return 0
+
+
+def _bench_sim_one(args: argparse.Namespace, n: int) -> dict:
+    from cuprl import bench
+
+    result = bench.bench_sim(
+        num_envs=n,
+        steps=args.steps,
+        world=args.world,
+        device=args.device,
+        compile=args.compile,
+        dynamics=args.dynamics,
+        image_size=args.image_size,
+        warmup_steps=args.warmup_steps,
+        seed=args.seed,
+    )
+    warm = f"compile {result['compile_s']:.1f} s" if args.compile else f"warm-up {result['warmup_s']:.1f} s"
+    print(
+        f"sim  N={n:<5d} {result['env_steps_per_s']:10.1f} env-steps/s "
+        f"{result['step_ms']:8.1f} ms/step  "
+        f"({result['world']}, {result['dynamics']}, {result['device']}, "
+        f"{'compiled' if args.compile else 'eager'}, {warm})",
+        flush=True,
+    )
+    return result
+
+
+@contextlib.contextmanager
+def _torch_threads(n: int):
+    """Run the block with ``n`` torch CPU threads (``n`` = 0: unchanged), then restore the old count."""
+    import torch
+
+    old = torch.get_num_threads()
+    if n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    # One env's 100 x 100 frame is too little work to split: 2 threads are slower than 1 on a 2-core CPU,
+    # and ~10x slower when another process competes for the cores (measured).
+    with _torch_threads(args.threads):
+        return _demo(args)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from cuprl.demo import run_demo
+
+    print(
+        f"cuprl demo: rendering {', '.join(args.render)}; "
+        f"scripted air-water episodes in {', '.join(args.world)}",
+        flush=True,
+    )
+    out = run_demo(
+        out_dir=args.out,
+        worlds=tuple(args.world),
+        steps=args.steps,
+        render_worlds=tuple(args.render),
+        dynamics=args.dynamics,
+        seed=args.seed,
+        image_size=args.image_size,
+    )
+    for ep, gif in out["episodes"]:
+        print(
+            f"episode {ep.world}: {ep.outcome} after {ep.steps} steps, "
+            f"final distance {ep.final_distance_m:.3f} m, closest approach {ep.min_clearance_m:.2f} m: {gif}"
+        )
+    print(f"renders: {len(out['renders'])} PNGs in {Path(args.out) / 'render'}")
+    print(f"report:  {out['report']}")
+    print(f"done in {out['total_s']:.1f} s; output in {args.out}")
+    return 0
+
+
+def cmd_worlds(args: argparse.Namespace) -> int:
+    from cuprl.sim.world import list_worlds, load_world
+
+    names = list_worlds()
+    width = max(len(n) for n in names)
+    for name in names:
+        world = load_world(name)
+        print(f"{name:<{width}}  {len(world.obstacles):2d} obstacles  {world.description}")
+    return 0
+
+
+# ---------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    from cuprl.sim.optics import WATER_PRESETS
+
+    parser = argparse.ArgumentParser(
+        prog="cuprl",
+        description="Batched simulator and Gymnasium env for image-based mapless navigation of a hybrid "
+        "aerial-underwater vehicle (CUPRL).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    render = sub.add_parser(
+        "render",
+        help="write camera views and top-down maps of a world as PNGs",
+        description="Without --pose: write camera views (RGB beside depth, upscaled) from an air pose, a "
+        "water pose, just above the surface looking down and just below it looking up (poses from the "
+        "world's scenarios), plus topdown.png / topdown_water.png maps with both scenarios, into the "
+        "directory --out. With --pose: write the one view from that pose to the PNG file --out.",
+    )
+    render.add_argument("--world", default="pool4", help="shipped world name or world file (default: pool4)")
+    render.add_argument("--out", required=True, help="output directory, or the PNG file with --pose")
+    render.add_argument(
+        "--pose",
+        help=f"render one view from this camera pose: {POSE_FORMAT}; write --pose=-1,... when X is negative",
+    )
+    render.add_argument(
+        "--goal", help="with --pose: goal marker position X,Y,Z in m (default: air-water goal)"
+    )
+    render.add_argument(
+        "--image-size", type=_image_size, default=100, help="camera pixels, square (default 100)"
+    )
+    render.add_argument("--water", choices=sorted(WATER_PRESETS), default="default", help="water preset")
+    render.add_argument(
+        "--scale", type=_positive_int, default=3, help="nearest-neighbour upscale (default 3)"
+    )
+    render.set_defaults(func=cmd_render)
+
+    bench = sub.add_parser(
+        "bench",
+        help="benchmarks (SPEC §10)",
+        description="Benchmarks. Each reports the machine and device with every figure.",
+    )
+    bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH", required=True)
+    sim = bench_sub.add_parser(
+        "sim",
+        help="env-steps/s of the vector env's tensor path",
+        description="Env-steps per second of cuprl/HUAUVNav-v0's native vector env (tensor path) with random "
+        "actions and full observations (RGB + depth, 3-frame stacks). Construction, reset and warm-up steps "
+        "are excluded (reported as warmup_s; as compile_s too with --compile). --json writes one object, or "
+        "a list when --num-envs has several values; --markdown adds or replaces one table row per result.",
+    )
+    sim.add_argument(
+        "--num-envs", type=_positive_int, nargs="+", default=[16], help="N, one or more (default 16)"
+    )
+    sim.add_argument("--steps", type=_positive_int, default=20, help="timed vector steps (default 20)")
+    sim.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
+    sim.add_argument("--device", default="auto", help="cpu, cuda or auto (default: auto)")
+    sim.add_argument(
+        "--compile",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="run the simulator under torch.compile (default: --no-compile)",
+    )
+    sim.add_argument(
+        "--dynamics", choices=("hydrone", "kinematic"), default="hydrone", help="default: hydrone"
+    )
+    sim.add_argument(
+        "--image-size", type=_image_size, default=100, help="camera pixels, square (default 100)"
+    )
+    sim.add_argument("--warmup-steps", type=int, default=None, help="untimed steps (default 3, compiled 5)")
+    sim.add_argument("--seed", type=int, default=0, help="env and action seed (default 0)")
+    sim.add_argument("--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)")
+    sim.add_argument("--json", help="write the result(s) to this JSON file")
+    sim.add_argument("--markdown", help="add/replace the result rows in this Markdown file's table")
+    sim.set_defaults(func=cmd_bench_sim)
+
+    demo = sub.add_parser(
+        "demo",
+        help="render worlds and fly a scripted episode (GIF + report.md)",
+        description="Render the camera views and maps of --render worlds, then fly the air-water scenario "
+        "of each --world with a hand-written controller (goal seeking from the pose vector, gap following in "
+        "the depth image; not a learned agent) and write an animated GIF of it and a report.md summary.",
+    )
+    demo.add_argument("--out", default="out/demo", help="output directory (default: out/demo)")
+    demo.add_argument(
+        "--world", nargs="+", default=["empty", "pool4"], help="worlds to fly in (default: empty pool4)"
+    )
+    demo.add_argument(
+        "--steps", type=_positive_int, default=500, help="step budget per episode (default 500)"
+    )
+    demo.add_argument("--render", nargs="+", default=["pool4"], help="worlds to render (default: pool4)")
+    demo.add_argument(
+        "--dynamics", choices=("hydrone", "kinematic"), default="hydrone", help="default: hydrone"
+    )
+    demo.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    demo.add_argument(
+        "--image-size", type=_image_size, default=100, help="camera pixels, square (default 100)"
+    )
+    demo.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads; 0 keeps torch's default (default 1)"
+    )
+    demo.set_defaults(func=cmd_demo)
+
+    worlds = sub.add_parser(
+        "worlds", help="list the shipped worlds", description="List the shipped worlds with a description."
+    )
+    worlds.set_defaults(func=cmd_worlds)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``cuprl`` command line; returns the exit status (2 on a cuprl error, printed on one line)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except CuprlError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,207 @@
+"""Headless smoke tests of every ``cuprl`` command, called in-process through ``cuprl.cli.main``."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from cuprl import bench
+from cuprl.cli import main, parse_pose
+from cuprl.demo import ScriptedPilot
+from cuprl.errors import ConfigError
+
+VIEWS = ("air.png", "water.png", "surface_above.png", "surface_below.png")
+MAPS = ("topdown.png", "topdown_water.png")
+BENCH_KEYS = {
+    "env_steps_per_s",
+    "num_envs",
+    "steps",
+    "device",
+    "world",
+    "compile",
+    "compile_s",
+    "dynamics",
+    "torch_version",
+    "machine",
+    "timestamp",
+}
+MACHINE_KEYS = {"processor", "cpu_model", "cpu_count", "torch_num_threads", "gpu"}
+
+
+def _png_size(path) -> tuple[int, int]:
+    with Image.open(path) as img:
+        assert img.format == "PNG"
+        return img.size
+
+
+@pytest.mark.parametrize("command", [[], ["render"], ["bench"], ["bench", "sim"], ["demo"], ["worlds"]])
+def test_help_of_every_command(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([*command, "--help"])
+    assert exc.value.code == 0
+    assert "usage: cuprl" in capsys.readouterr().out
+
+
+def test_render_world_writes_views_and_maps(tmp_path, capsys):
+    assert main(["render", "--world", "pool4", "--out", str(tmp_path), "--image-size", "16"]) == 0
+    printed = capsys.readouterr().out
+    for name in VIEWS:
+        # RGB beside depth, each upscaled 3x, 4 px apart, under a 24 px caption.
+        assert _png_size(tmp_path / name) == (2 * 48 + 4, 48 + 24)
+        assert name in printed
+    for name in MAPS:
+        _png_size(tmp_path / name)
+        assert name in printed
+
+
+def test_render_pose_writes_one_view(tmp_path):
+    out = tmp_path / "view.png"
+    args = ["render", "--world", "empty", "--pose=-1,2,0.15,0.5,-0.6", "--out", str(out)]
+    assert main([*args, "--image-size", "16", "--scale", "2"]) == 0
+    assert _png_size(out) == (2 * 32 + 4, 32 + 24)
+
+
+@pytest.mark.parametrize(
+    "pose, words",
+    [
+        ("1,2", ["2 value(s)", "X,Y,Z,YAW"]),
+        ("1,2,3,4,5,6", ["6 value(s)"]),
+        ("1,2,up,0", ["Z='up'", "not a number"]),
+        ("1,2,nan,0", ["Z='nan'", "finite"]),
+        ("1,2,1,0,2.0", ["PITCH"]),
+        ("9,0,1,0", ["outside the arena", "4.9"]),
+        ("0,0,-2,0", ["outside the arena"]),
+        ("2,2,1,0", ["inside an obstacle"]),
+    ],
+)
+def test_bad_pose_exits_2_naming_the_problem(pose, words, tmp_path, capsys):
+    code = main(["render", "--world", "pool4", f"--pose={pose}", "--out", str(tmp_path / "x.png")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
+    for word in words:
+        assert word in err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_parse_pose_accepts_four_or_five_numbers():
+    assert parse_pose("1, -2, 0.5, 3") == (1.0, -2.0, 0.5, 3.0)
+    assert parse_pose("0,0,0,0,-0.6")[4] == -0.6
+    with pytest.raises(ConfigError):
+        parse_pose("")
+
+
+def test_unknown_world_is_a_one_line_error(tmp_path, capsys):
+    assert main(["render", "--world", "no-such-world", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "no-such-world" in err and err.count("\n") == 1
+
+
+def test_bench_sim_writes_json_and_markdown(tmp_path, capsys):
+    js, md = tmp_path / "b.json", tmp_path / "b.md"
+    args = ["bench", "sim", "--steps", "2", "--image-size", "16", "--world", "empty", "--device", "cpu"]
+    assert main([*args, "--num-envs", "2", "--json", str(js), "--markdown", str(md)]) == 0
+    result = json.loads(js.read_text())
+    assert BENCH_KEYS <= result.keys() and MACHINE_KEYS <= result["machine"].keys()
+    assert result["num_envs"] == 2 and result["steps"] == 2 and result["compile"] is False
+    assert result["env_steps_per_s"] > 0 and result["compile_s"] is None
+    assert result["world"] == "empty" and result["dynamics"] == "hydrone" and result["device"] == "cpu"
+    assert "env-steps/s" in capsys.readouterr().out
+    text = md.read_text()
+    assert "<!-- bench-sim:eager:begin -->" in text and "| cpu |" in text
+
+    # Several N -> a list, one row each; re-running the same configuration replaces its row.
+    assert (
+        main(
+            [
+                *args,
+                "--dynamics",
+                "kinematic",
+                "--num-envs",
+                "2",
+                "1",
+                "--json",
+                str(js),
+                "--markdown",
+                str(md),
+            ]
+        )
+        == 0
+    )
+    results = json.loads(js.read_text())
+    assert [r["num_envs"] for r in results] == [2, 1]
+    rows = [line for line in md.read_text().splitlines() if line.startswith("| cpu |")]
+    assert len(rows) == 3  # hydrone N=2, kinematic N=1 and N=2
+
+
+def test_update_markdown_replaces_rows_and_drops_placeholders(tmp_path):
+    md = tmp_path / "bench.md"
+    begin, end = "<!-- bench-sim:compiled:begin -->", "<!-- bench-sim:compiled:end -->"
+    table = "| device | x |\n|---|---|\n| TODO (lead) | ... |"
+    md.write_text(f"# B\n\nintro\n\n{begin}\n{table}\n{end}\n\nafter\n")
+    machine = {"cpu_model": "CPU", "cpu_count": 2, "torch_num_threads": 2, "gpu": None}
+    result = {
+        "compile": True,
+        "device": "cpu",
+        "machine": machine,
+        "world": "pool4",
+        "dynamics": "hydrone",
+        "image_size": 100,
+        "num_envs": 64,
+        "steps": 10,
+        "env_steps_per_s": 2400.0,
+        "step_ms": 26.7,
+        "warmup_s": 40.0,
+        "torch_version": "2.13.0",
+        "timestamp": "2026-01-01T00:00:00+00:00",
+    }
+    bench.update_markdown(md, [result])
+    bench.update_markdown(md, [dict(result, env_steps_per_s=2500.0)])
+    text = md.read_text()
+    assert "TODO" not in text and "intro" in text and text.rstrip().endswith("after")
+    assert "2,500" in text and "2,400" not in text
+    assert text.count("| cpu |") == 1
+
+
+def test_demo_writes_gif_report_and_renders(tmp_path, capsys):
+    out = tmp_path / "demo"
+    args = ["demo", "--out", str(out), "--steps", "3", "--image-size", "16", "--world", "empty", "pool4"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    report = (out / "report.md").read_text()
+    for world in ("empty", "pool4"):
+        gif = out / f"episode_{world}_air-water.gif"
+        with Image.open(gif) as img:
+            assert img.format == "GIF" and img.n_frames >= 2
+        assert f"| `{world}` | hydrone | 0 | **timeout** | 3 " in report and gif.name in report
+    for name in VIEWS + MAPS:
+        _png_size(out / "render" / "pool4" / name)
+    assert str(out) in printed
+
+
+def test_worlds_lists_the_shipped_worlds(capsys):
+    assert main(["worlds"]) == 0
+    out = capsys.readouterr().out
+    for name in ("empty", "pool4", "pool4-test", "maze", "maze-test"):
+        assert name in out
+
+
+def test_demo_pilot_seeks_the_goal_in_free_space():
+    pilot = ScriptedPilot(math.radians(77))
+    free = np.full((20, 20), np.inf)
+    forward, yaw, vertical = pilot(np.array([5.0, 0.3, -0.2, 1.0]), free)
+    assert yaw > 0 and vertical < 0 and forward > -1  # turns left, dives, moves
+    forward, yaw, _ = pilot(np.array([5.0, 0.0, 0.0, 1.0]), free)
+    assert forward == 1.0 and yaw == 0.0  # aligned: full speed straight on
+
+
+def test_demo_pilot_steers_around_an_obstacle_ahead():
+    pilot = ScriptedPilot(math.radians(77))
+    depth = np.full((20, 20), np.inf)
+    depth[:, 8:14] = 1.5  # a pillar ahead, a little right of center
+    _, yaw, _ = pilot(np.array([5.0, 0.0, 0.0, 1.0]), depth)
+    assert yaw > 0  # goes round on the left, the wider side
