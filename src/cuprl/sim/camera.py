@@ -1,8 +1,9 @@
 """The forward RGB-D camera: a batched ray caster over the world's primitives.
 
 One :class:`Camera` renders N views at once. The pipeline per pixel is
-rays -> nearest hit (geometry) -> surface shading (shading) -> medium along the path (optics),
-each stage a pure tensor function, so the same code runs on CPU and CUDA and can be compiled whole.
+rays -> nearest hit (geometry) -> reflection and refraction at the water surface (optics) -> surface
+shading (shading) -> water along each path (optics), each stage a pure tensor function, so the same
+code runs on CPU and CUDA and can be compiled.
 
 Camera frame: pinhole at the body center looking along body +x, image rows top to bottom, columns
 left to right. A positive pitch looks up. Depth is measured along the optical axis.
@@ -18,7 +19,8 @@ from torch import Tensor
 
 from cuprl.errors import ConfigError
 from cuprl.sim import optics, shading
-from cuprl.sim.geometry import SKY, SceneGeometry, ray_box
+from cuprl.sim.geometry import BIG, EPS_T, SKY, SceneGeometry, ray_box
+from cuprl.sim.randomization import Appearance, fixed_appearance
 
 GOAL_HALF_M = 0.05  # the goal marker is a 0.1 m cube (SPEC §2)
 GOAL_COLOR = (0.9, 0.05, 0.05)
@@ -36,6 +38,10 @@ class CameraConfig:
         water: water preset name (:data:`cuprl.sim.optics.WATER_PRESETS`).
         lighting: sun, sky and ambient light.
         render_rgb, render_depth: switch each image off to save work (an off image comes back empty).
+        surface_optics: reflect and refract rays at the water surface (SPEC §5.2); off, rays pass straight
+            through it and only the water along the straight path counts (cheaper; for comparisons).
+        depth_sees_surface: the depth image stops at the water surface, as Gazebo's depth camera does
+            (SPEC §5.2; default off: depth is the straight-line distance to the nearest solid surface).
         chunk_envs: render at most this many views at once (ours: keeps buffers cache-sized).
     """
 
@@ -48,6 +54,8 @@ class CameraConfig:
     lighting: shading.Lighting = field(default_factory=shading.Lighting)
     render_rgb: bool = True
     render_depth: bool = True
+    surface_optics: bool = True
+    depth_sees_surface: bool = False
     chunk_envs: int = 64
 
     def __post_init__(self) -> None:
@@ -136,6 +144,16 @@ class Frames:
 class Camera:
     """Renders N views of one world at once.
 
+    Stages (each a pure tensor function, compiled separately when ``compile`` is set):
+
+    1. ``trace``: the nearest hit of every primary ray.
+    2. ``bounce`` (surface optics and RGB on): for rays that meet the water surface z = 0 before their
+       hit, the nearest hit of the reflected ray (traced from the camera mirrored in z = 0, so it shares
+       one origin per env) and of the refracted ray (from the crossing point).
+    3. ``surfaces``: normal, texture point and material of the one or two hits that each pixel sees.
+    4. ``image``: depth from the primary ray; radiance per path, Fresnel-weighted, each attenuated over
+       its own water length (SPEC §5).
+
     Args:
         geometry: the world's geometry.
         materials: one :class:`cuprl.sim.world.Material` per surface label: the obstacles in order,
@@ -164,10 +182,13 @@ class Camera:
         if len(self._labels) != geometry.num_obstacles + 2:
             raise ValueError(f"need {geometry.num_obstacles + 2} surface materials, got {len(self._labels)}")
         self._rays = body_rays(cfg, self.device)
+        self._bounces = cfg.surface_optics and cfg.render_rgb
+        self._fixed: dict[int, Appearance] = {}
         compile_ = (lambda fn: torch.compile(fn, dynamic=False)) if compile else (lambda fn: fn)
         self._origins = compile_(geometry.local_origins)
         self._trace = compile_(self._trace_impl)
         self._surfaces = compile_(self._surfaces_impl)
+        self._bounce = compile_(self._bounce_impl)
         self._image = compile_(self._image_impl)
 
     @classmethod
@@ -177,7 +198,27 @@ class Camera:
         """A camera for a :class:`cuprl.sim.world.World`."""
         return cls(SceneGeometry.from_world(world), surface_materials(world), cfg, device, compile)
 
-    def render(self, pos: Tensor, yaw: Tensor, goal: Tensor, pitch: Tensor | None = None) -> Frames:
+    @property
+    def num_materials(self) -> int:
+        """Distinct materials (K): the rows of an :class:`~cuprl.sim.randomization.Appearance`'s tint."""
+        return len(self.materials)
+
+    def fixed_appearance(self, n: int) -> Appearance:
+        """The configured water and lighting, untinted, for ``n`` views (cached per ``n``)."""
+        if n not in self._fixed:
+            self._fixed[n] = fixed_appearance(
+                self.water, self.cfg.lighting, self.num_materials, n, self.device
+            )
+        return self._fixed[n]
+
+    def render(
+        self,
+        pos: Tensor,
+        yaw: Tensor,
+        goal: Tensor,
+        pitch: Tensor | None = None,
+        appearance: Appearance | None = None,
+    ) -> Frames:
         """Render the views of N cameras.
 
         Args:
@@ -185,27 +226,53 @@ class Camera:
             yaw: (N,) rad headings.
             goal: (N, 3) m goal-marker centers.
             pitch: (N,) rad camera pitch (positive looks up); level if None.
+            appearance: per-view water, sun and material colors (randomization, SPEC §5.3); the
+                configured ones if None.
 
         Returns:
             :class:`Frames` with N views.
         """
+        n = pos.shape[0]
         if pitch is None:
             pitch = torch.zeros_like(yaw)
+        if appearance is None:
+            appearance = self.fixed_appearance(n)
+        elif appearance.num_envs != n or appearance.tint.shape[1] != self.num_materials:
+            raise ValueError(
+                f"appearance is for {appearance.num_envs} views and {appearance.tint.shape[1]} materials; "
+                f"this render has {n} views of {self.num_materials} materials"
+            )
+        looks = tuple(getattr(appearance, name) for name in _LOOKS)
         # Chunks of envs keep the per-pixel intermediate buffers cache-sized (measured: 64 envs per
         # chunk render ~30% more frames/s than 256 at once on a 2-core CPU).
         chunk = self.cfg.chunk_envs
-        if pos.shape[0] <= chunk:
-            return Frames(*self._render_chunk(pos, yaw, pitch, goal))
+        if n <= chunk:
+            return Frames(*self._render_chunk(pos, yaw, pitch, goal, *looks))
         parts = [
-            self._render_chunk(*args) for args in zip(*(x.split(chunk) for x in (pos, yaw, pitch, goal)))
+            self._render_chunk(*args)
+            for args in zip(*(x.split(chunk) for x in (pos, yaw, pitch, goal, *looks)))
         ]
         return Frames(*(torch.cat(outputs) for outputs in zip(*parts)))
 
-    def _render_chunk(self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor) -> tuple[Tensor, ...]:
-        origins = self._origins(tuple(pos[:, i : i + 1] for i in range(3)))  # (P, 3, N, 1)
+    def _render_chunk(
+        self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor, *looks
+    ) -> tuple[Tensor, ...]:
+        origins = self._origins(_split(pos))  # (P, 3, N, 1)
         rays = self._trace(pos, yaw, pitch, goal, origins)
+        if self._bounces:
+            mirrored = self._origins(_split(pos * torch.tensor([1.0, 1.0, -1.0], device=pos.device)))
+            rays = torch.cat([rays, self._bounce(pos, yaw, pitch, goal, rays, mirrored)])
         surfaces = self._surfaces(pos, yaw, pitch, rays) if self.cfg.render_rgb else None
-        return self._image(pos, yaw, pitch, rays, surfaces)
+        return self._image(pos, yaw, pitch, rays, surfaces, *looks)
+
+    # ------------------------------------------------------------------ stages
+    def _cast(self, o, d, goal: Tensor, origins: Tensor | None, t_min) -> tuple[Tensor, Tensor]:
+        """Nearest hit among the world and the goal marker: (t, surface id), each (N, M)."""
+        t, surface = self.geometry.nearest(o, d, origins, t_min)
+        half = (GOAL_HALF_M, GOAL_HALF_M, GOAL_HALF_M)
+        goal_t, _ = ray_box(tuple(o[i] - goal[:, i : i + 1] for i in range(3)), d, half, t_min)
+        on_goal = goal_t < t
+        return torch.minimum(goal_t, t), torch.where(on_goal, GOAL_SURFACE, surface)
 
     def _trace_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor, origins: Tensor) -> Tensor:
         """Distance and surface id of every pixel's nearest hit, packed as (2, N, M).
@@ -215,38 +282,78 @@ class Camera:
         being recomputed by each image output.
         """
         d = rotate_rays(self._rays, yaw, pitch)  # 3 x (N, M)
-        o = tuple(pos[:, i : i + 1] for i in range(3))  # 3 x (N, 1)
-        t, surface = self.geometry.nearest(o, d, origins)
-        half = (GOAL_HALF_M, GOAL_HALF_M, GOAL_HALF_M)
-        goal_t, _ = ray_box(tuple(o[i] - goal[:, i : i + 1] for i in range(3)), d, half)
-        on_goal = goal_t < t
-        return torch.stack([torch.minimum(goal_t, t), torch.where(on_goal, GOAL_SURFACE, surface)])
+        return torch.stack(self._cast(_split(pos), d, goal, origins, EPS_T))
+
+    def _bounce_impl(
+        self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor, rays: Tensor, mirrored_origins: Tensor
+    ) -> Tensor:
+        """Hits of the reflected and refracted rays at the surface, packed as (4, N, M).
+
+        Rows: reflected (t, surface), t counted from the camera, so it is the whole path length;
+        refracted (t, surface), t counted from the crossing point. Rows of pixels whose ray stays in its
+        medium are placeholders that the image stage ignores.
+        """
+        d = rotate_rays(self._rays, yaw, pitch)
+        o = _split(pos)
+        path = _SurfacePaths(o, d, rays[0])
+        # The reflection of a ray is the straight line from the camera's mirror image through the
+        # crossing point, so it shares one origin per env (cheap local transforms); it starts at s.
+        o_m = (o[0], o[1], -o[2])
+        t_min = torch.where(path.crosses, path.s, EPS_T)
+        reflected = self._cast(o_m, optics.mirror(d), goal, mirrored_origins, t_min)
+        refracted = self._cast(path.point, path.d_t, goal, None, EPS_T)
+        return torch.stack([*reflected, *refracted])
 
     def _surfaces_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, rays: Tensor) -> Tensor:
-        """Normal, texture-space point and material row of every pixel's hit, packed as (7, N, M)."""
+        """Normal, texture-space point and material row of the hits each pixel sees.
+
+        Returns:
+            (7, N, M) for the primary hit alone, or (14, N, M) with surface optics: the transmitted path
+            (the primary hit where the ray stays in its medium, else the refracted hit), then the
+            reflected path.
+        """
         d = rotate_rays(self._rays, yaw, pitch)
-        o = tuple(pos[:, i : i + 1] for i in range(3))
-        t, surface = rays[0], rays[1]
+        o = _split(pos)
+        if rays.shape[0] == 2:
+            return torch.stack(self._surface(o, d, rays[0], rays[1]))
+        path = _SurfacePaths(o, d, rays[0])
+        o_a, d_a, t_a, s_a = path.transmitted(rays)
+        o_m = (o[0], o[1], -o[2])
+        return torch.stack(
+            [*self._surface(o_a, d_a, t_a, s_a), *self._surface(o_m, optics.mirror(d), rays[2], rays[3])]
+        )
+
+    def _surface(self, o, d, t: Tensor, surface: Tensor) -> list[Tensor]:
         normal, local = self.geometry.surface_frame(o, d, t, surface)
         label = torch.full_like(surface, -1.0)
         for s_id, mat_row in enumerate(self._labels):
             label = torch.where(surface == float(s_id), float(mat_row), label)
-        return torch.stack([*normal, *local, label])
+        return [*normal, *local, label]
 
     def _image_impl(
-        self, pos: Tensor, yaw: Tensor, pitch: Tensor, rays: Tensor, surfaces: Tensor | None
+        self,
+        pos: Tensor,
+        yaw: Tensor,
+        pitch: Tensor,
+        rays: Tensor,
+        surfaces: Tensor | None,
+        *looks: Tensor,
     ) -> tuple[Tensor, Tensor, Tensor]:
         cfg = self.cfg
         n, h, w = pos.shape[0], cfg.height_px, cfg.width_px
         d = rotate_rays(self._rays, yaw, pitch)
-        o = tuple(pos[:, i : i + 1] for i in range(3))
+        o = _split(pos)
         t, surface = rays[0], rays[1]
-        is_sky = surface == float(SKY)
 
         if cfg.render_depth:
+            visible = surface != float(SKY)
+            if cfg.depth_sees_surface:  # the Gazebo behaviour: the water plane is a depth surface
+                s, crosses = optics.surface_crossing(o[2], d[2], t)
+                t = torch.where(crosses, s, t)
+                visible = visible | crosses
             axis = rotate_rays(self._axis, yaw, pitch)  # 3 x (N, 1)
             along_axis = t * (d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2])
-            valid = ~is_sky & (along_axis >= cfg.depth_min_m) & (along_axis <= cfg.depth_max_m)
+            valid = visible & (along_axis >= cfg.depth_min_m) & (along_axis <= cfg.depth_max_m)
             depth_m = torch.where(valid, along_axis, cfg.depth_max_m).reshape(n, h, w)
             depth = encode_depth(along_axis, valid, cfg.depth_max_m).reshape(n, h, w)
         else:
@@ -254,7 +361,7 @@ class Camera:
             depth_m = torch.empty(n, 0, 0, dtype=torch.float32, device=pos.device)
 
         if cfg.render_rgb:
-            radiance = self._shade(o, d, t, surface, is_sky, surfaces)
+            radiance = self._radiance(o, d, rays, surfaces, _Looks(*looks))
             rgb = torch.stack([to_srgb_u8(c) for c in radiance], 1).reshape(n, 3, h, w)
         else:
             rgb = torch.empty(n, 0, 0, 0, dtype=torch.uint8, device=pos.device)
@@ -265,27 +372,112 @@ class Camera:
         one = torch.ones(1, device=self.device)
         return one, one * 0.0, one * 0.0
 
-    def _shade(
-        self, o, d, t: Tensor, surface: Tensor, is_sky: Tensor, surfaces: Tensor
-    ) -> tuple[Tensor, ...]:
-        """Linear radiance (R, G, B), each (N, M), arriving at the camera along each ray."""
-        lighting = self.cfg.lighting
-        normal, local, label = tuple(surfaces[0:3]), tuple(surfaces[3:6]), surfaces[6]
-        base = shading.albedo(label, local, self.materials)
+    # ------------------------------------------------------------------ shading
+    def _radiance(self, o, d, rays: Tensor, surfaces: Tensor, looks) -> tuple:
+        """Linear radiance (R, G, B), each (N, M), arriving at the camera along each pixel's ray."""
+        in_water = o[2] < 0
+        if rays.shape[0] == 2:  # straight rays through the surface: one path, water length by geometry
+            r_w = optics.water_path_length(o[2], d[2], rays[0])
+            j = self._shade(o, d, rays[0], rays[1], surfaces[0:7], looks)
+            return optics.attenuate(j, r_w, looks.water)
+        path = _SurfacePaths(o, d, rays[0])
+        o_a, d_a, t_a, s_a = path.transmitted(rays)
+        # Water along each path: the transmitted one is in water before the surface (camera below) or
+        # after it (camera above); the reflected one stays in the camera's medium all the way.
+        r_a = torch.where(
+            in_water, torch.where(path.crosses, path.s, t_a), torch.where(path.crosses, t_a, 0.0)
+        )
+        r_b = torch.where(in_water, rays[2], 0.0)
+        j_a = self._shade(o_a, d_a, t_a, s_a, surfaces[0:7], looks)
+        o_m = (o[0], o[1], -o[2])
+        j_b = self._shade(o_m, optics.mirror(d), rays[2], rays[3], surfaces[7:14], looks)
+        i_a = optics.attenuate(j_a, r_a, looks.water)
+        i_b = optics.attenuate(j_b, r_b, looks.water)
+        reflect = torch.where(path.crosses, path.reflectance, 0.0)
+        return tuple(a + reflect * (b - a) for a, b in zip(i_a, i_b))
+
+    def _shade(self, o, d, t: Tensor, surface: Tensor, frame: Tensor, looks) -> tuple[Tensor, ...]:
+        """Radiance (R, G, B) leaving each hit towards the ray (before the water along the way)."""
+        normal, local, label = tuple(frame[0:3]), tuple(frame[3:6]), frame[6]
+        base = shading.albedo(label, local, self.materials, looks.tint, looks.texture_scale)
+        is_sky = surface == float(SKY)
         on_goal = surface == GOAL_SURFACE
+        z_hit = o[2] + t * d[2]
+        under = z_hit < 0
+        # Under water the sun shines through the surface: refracted towards the vertical, less what the
+        # surface reflects, and dimmed with depth (SPEC §5.1).
+        sun_w, sun_in = optics.sun_below_surface(looks.sun_dir)
+        sun_dir = tuple(torch.where(under, sw, sa) for sw, sa in zip(sun_w, looks.sun_dir))
+        sun_power = torch.where(under, looks.sun_intensity * sun_in, looks.sun_intensity)
         # The goal cube is small; light it as if it faced the sun half-way, so it stays visible.
         light = torch.where(
-            on_goal, lighting.ambient + 0.5 * lighting.sun_intensity, shading.irradiance(normal, lighting)
+            on_goal,
+            looks.ambient + 0.5 * sun_power,
+            shading.irradiance(normal, sun_dir, sun_power, looks.ambient),
         )
-        z_hit = o[2] + t * d[2]
-        dim = optics.downwelling(-z_hit, self.water)
-        sky = shading.sky(d, lighting)
-        radiance = tuple(
+        dim = optics.downwelling(-z_hit, looks.water)
+        sky = shading.sky(d, self.cfg.lighting, looks.sun_dir, looks.sun_intensity)
+        return tuple(
             torch.where(is_sky, sky[c], torch.where(on_goal, GOAL_COLOR[c], base[c]) * light * dim[c])
             for c in range(3)
         )
-        r_w = optics.water_path_length(o[2], d[2], t)
-        return optics.attenuate(radiance, r_w, self.water)
+
+
+def _split(pos: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """(N, 3) positions as three (N, 1) columns, to broadcast against (N, M) rays."""
+    return pos[:, 0:1], pos[:, 1:2], pos[:, 2:3]
+
+
+class _SurfacePaths:
+    """Where each primary ray meets the water surface, and what becomes of it there (SPEC §5.2).
+
+    Pure arithmetic on the primary rays, cheap enough to recompute in every stage instead of passing
+    it between them.
+
+    Args:
+        o, d: the primary rays.
+        t: their primary hit distances, if known (then ``crosses`` and ``reflectance`` are set).
+    """
+
+    def __init__(self, o, d, t: Tensor | None = None):
+        self.o, self.d = o, d
+        self.from_water = o[2] < 0
+        toward = torch.where(self.from_water, d[2] > 0, d[2] < 0)
+        self.s, _ = optics.surface_crossing(o[2], d[2], torch.full_like(d[2], BIG))
+        d_t, self.total, eta = optics.refract_through_surface(d, self.from_water)
+        # Rays that never meet the surface keep their own direction as a placeholder refracted ray.
+        self.d_t = tuple(torch.where(toward, a, b) for a, b in zip(d_t, d))
+        self.eta = torch.where(toward, eta, 1.0)
+        s = torch.where(toward, self.s, 0.0)
+        self.point = (o[0] + s * d[0], o[1] + s * d[1], torch.where(toward, 0.0, o[2]))
+        if t is not None:
+            self.crosses = toward & (self.s < t)
+            cos_air = torch.where(self.from_water, d_t[2], d[2])
+            self.reflectance = optics.surface_reflectance(cos_air, self.total)
+
+    def transmitted(self, rays: Tensor):
+        """(origin, direction, t, surface) of the path each pixel sees without reflection."""
+        c = self.crosses
+        o_a = tuple(torch.where(c, p, o) for p, o in zip(self.point, self.o))
+        d_a = tuple(torch.where(c, t, d) for t, d in zip(self.d_t, self.d))
+        return o_a, d_a, torch.where(c, rays[4], rays[0]), torch.where(c, rays[5], rays[1])
+
+
+_LOOKS = ("beta_d", "beta_b", "b_inf", "k_d", "sun_dir", "sun_intensity", "ambient", "tint", "texture_scale")
+
+
+class _Looks:
+    """Per-view appearance as tensors shaped to broadcast against (N, M) pixels."""
+
+    def __init__(self, beta_d, beta_b, b_inf, k_d, sun_dir, sun_intensity, ambient, tint, texture_scale):
+        self.water = optics.WaterCoefficients(
+            *(tuple(x[:, c, None] for c in range(3)) for x in (beta_d, beta_b, b_inf, k_d))
+        )
+        self.sun_dir = tuple(sun_dir[:, c, None] for c in range(3))
+        self.sun_intensity = sun_intensity[:, None]
+        self.ambient = ambient[:, None]
+        self.tint = tint
+        self.texture_scale = texture_scale
 
 
 def surface_materials(world) -> tuple:

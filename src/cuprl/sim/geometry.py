@@ -80,11 +80,17 @@ def _dot3(v: V3, coeffs: tuple[float, float, float]) -> Tensor:
 
 
 # ---------------------------------------------------------------------- primitives in their own frame
-def ray_box(o: V3, d: V3, half: tuple[float, float, float]) -> tuple[Tensor, V3]:
+def ray_box(
+    o: V3, d: V3, half: tuple[float, float, float], t_min: Tensor | float = EPS_T
+) -> tuple[Tensor, V3]:
     """Entry of local rays into an axis-aligned box centred at the origin (slab test).
 
     Uses plain IEEE reciprocals: an axis-parallel ray gets +-inf slab distances, and the NaN of a ray
     lying exactly in a slab plane fails the hit test, so no guard is needed (and none is paid for).
+
+    Args:
+        t_min: (...) or scalar m; entries at or before it are ignored. A ray that starts part-way along
+            a line (a reflection traced from a mirrored origin) passes where it really starts.
 
     Returns:
         (t, normal): t (...) m to the entry point, ``BIG`` on a miss or from inside; the local unit
@@ -99,7 +105,7 @@ def ray_box(o: V3, d: V3, half: tuple[float, float, float]) -> tuple[Tensor, V3]
         per_axis.append(lo)
         t_near = lo if t_near is None else torch.maximum(t_near, lo)
         t_far = hi if t_far is None else torch.minimum(t_far, hi)
-    hit = (t_near <= t_far) & (t_near > EPS_T)
+    hit = (t_near <= t_far) & (t_near > t_min)
     t = torch.where(hit, t_near, BIG)
     # The entry face is the axis whose slab was entered last; its normal opposes the ray. Through an
     # edge or corner several slabs tie: the first of them is taken, so the normal stays unit length.
@@ -111,8 +117,13 @@ def ray_box(o: V3, d: V3, half: tuple[float, float, float]) -> tuple[Tensor, V3]
     return t, tuple(normal)  # type: ignore[return-value]
 
 
-def ray_cylinder(o: V3, d: V3, radius: float, half_length: float) -> tuple[Tensor, V3]:
-    """Entry of local rays into a finite cylinder (axis local z, centred at the origin): (t, normal)."""
+def ray_cylinder(
+    o: V3, d: V3, radius: float, half_length: float, t_min: Tensor | float = EPS_T
+) -> tuple[Tensor, V3]:
+    """Entry of local rays into a finite cylinder (axis local z, centred at the origin): (t, normal).
+
+    ``t_min`` as in :func:`ray_box`.
+    """
     ox, oy, oz = o
     dx, dy, dz = d
     a = dx * dx + dy * dy
@@ -123,13 +134,13 @@ def ray_cylinder(o: V3, d: V3, radius: float, half_length: float) -> tuple[Tenso
     # The side and cap tests meet at the rim; a relative slack of 1e-6 there keeps a ray aimed exactly
     # at the rim from failing both by one rounding.
     rim_h, rim_r2 = half_length * (1.0 + 1e-6), radius * radius * (1.0 + 2e-6)
-    side_ok = (disc >= 0) & (a > 1e-12) & (t_side > EPS_T) & ((oz + t_side * dz).abs() <= rim_h)
+    side_ok = (disc >= 0) & (a > 1e-12) & (t_side > t_min) & ((oz + t_side * dz).abs() <= rim_h)
     # The cap a ray can enter through faces its origin: -h for upward rays, +h for downward ones.
     cap_z = torch.where(dz > 0, -half_length, half_length)
     t_cap = (cap_z - oz) / dz
     cx = ox + t_cap * dx
     cy = oy + t_cap * dy
-    cap_ok = (t_cap > EPS_T) & (cx * cx + cy * cy <= rim_r2) & (dz.abs() > 1e-12)
+    cap_ok = (t_cap > t_min) & (cx * cx + cy * cy <= rim_r2) & (dz.abs() > 1e-12)
     big = torch.full_like(t_side, BIG)
     t_side = torch.where(side_ok, t_side, big)
     t_cap = torch.where(cap_ok, t_cap, big)
@@ -145,13 +156,13 @@ def ray_cylinder(o: V3, d: V3, radius: float, half_length: float) -> tuple[Tenso
     return t, normal
 
 
-def ray_sphere(o: V3, d: V3, radius: float) -> tuple[Tensor, V3]:
-    """Entry of local rays into a sphere centred at the origin: (t, normal)."""
+def ray_sphere(o: V3, d: V3, radius: float, t_min: Tensor | float = EPS_T) -> tuple[Tensor, V3]:
+    """Entry of local rays into a sphere centred at the origin: (t, normal); ``t_min`` as in ray_box."""
     b = o[0] * d[0] + o[1] * d[1] + o[2] * d[2]
     c = o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - radius * radius
     disc = b * b - c
     t = -b - torch.sqrt(disc.clamp_min(0.0))
-    hit = (disc >= 0) & (t > EPS_T)
+    hit = (disc >= 0) & (t > t_min)
     t = torch.where(hit, t, torch.full_like(t, BIG))
     inv_r = 1.0 / radius
     normal = tuple((o_i + t * d_i) * inv_r for o_i, d_i in zip(o, d))
@@ -288,13 +299,17 @@ class SceneGeometry:
             return torch.zeros((0, 3, *o[0].shape), device=o[0].device, dtype=o[0].dtype)
         return torch.stack([torch.stack(prim.point_to_local(o)) for prim in self.primitives])
 
-    def nearest(self, o: V3, d: V3, local_origins: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    def nearest(
+        self, o: V3, d: V3, local_origins: Tensor | None = None, t_min: Tensor | float = EPS_T
+    ) -> tuple[Tensor, Tensor]:
         """Distance and id of the nearest surface along world rays.
 
         Args:
             o: ray origins, 3 tensors (x, y, z) broadcastable to one shape (...), inside the arena.
             d: unit ray directions, 3 tensors broadcastable with ``o``.
             local_origins: ``local_origins(o)``, if already computed.
+            t_min: (...) or scalar m: hits at or before it are ignored (see :func:`ray_box`). The arena
+                is always left beyond it, since every ray starts inside.
 
         Returns:
             (t, surface), each (...): see :class:`Hit`.
@@ -304,11 +319,11 @@ class SceneGeometry:
             lo = prim.point_to_local(o) if local_origins is None else tuple(local_origins[k])
             ld = prim.dir_to_local(d)
             if prim.kind == "box":
-                t, _ = ray_box(lo, ld, prim.size)
+                t, _ = ray_box(lo, ld, prim.size, t_min)
             elif prim.kind == "cylinder":
-                t, _ = ray_cylinder(lo, ld, prim.size[0], prim.size[1])
+                t, _ = ray_cylinder(lo, ld, prim.size[0], prim.size[1], t_min)
             else:
-                t, _ = ray_sphere(lo, ld, prim.size[0])
+                t, _ = ray_sphere(lo, ld, prim.size[0], t_min)
             closer = t < best_t
             best_t = torch.where(closer, t, best_t)
             best_s = torch.where(closer, float(prim.index), best_s)

@@ -75,8 +75,11 @@ def _hash3(cx: Tensor, cy: Tensor, cz: Tensor) -> Tensor:
     return torch.frac((px + py) * pz)
 
 
-def texture_mix(texture: str, local: tuple[Tensor, Tensor, Tensor], scale_m: float) -> Tensor | None:
-    """Blend factor in [0, 1] between a material's two colors at texture-space points; None if untextured."""
+def texture_mix(texture: str, local: tuple[Tensor, Tensor, Tensor], scale_m: float | Tensor) -> Tensor | None:
+    """Blend factor in [0, 1] between a material's two colors at texture-space points; None if untextured.
+
+    ``scale_m`` is the cell size: a float, or a tensor broadcastable with ``local`` (per-env scales).
+    """
     if texture == "none":
         return None
     # +1e-4 keeps faces lying exactly on a cell boundary (the floor at z = -1.3) on one side.
@@ -91,42 +94,57 @@ def texture_mix(texture: str, local: tuple[Tensor, Tensor, Tensor], scale_m: flo
     raise ConfigError(f"unknown texture {texture!r}; choose none, checker, stripes or noise")
 
 
-def albedo(label: Tensor, local: tuple[Tensor, Tensor, Tensor], materials) -> RGB:
+def albedo(
+    label: Tensor, local: tuple[Tensor, Tensor, Tensor], materials, tint=None, texture_scale=None
+) -> RGB:
     """Textured albedo at hit points.
 
     Args:
-        label: (...) int64 material index of each hit (rows of ``materials``; others give black).
+        label: (...) float material row of each hit (rows of ``materials``; others give black).
         local: 3 x (...) texture-space hit points.
         materials: sequence of :class:`cuprl.sim.world.Material`.
+        tint: optional (N, K, 3) multiplicative color factors per material row (randomization), for
+            hits shaped (N, M).
+        texture_scale: optional (N, K) multipliers of each material's texture cell size.
     """
     zeros = torch.zeros_like(local[0])
     out = [zeros, zeros, zeros]
     for k, mat in enumerate(materials):
-        mix = texture_mix(mat.texture, local, mat.scale_m)
+        scale = mat.scale_m if texture_scale is None else mat.scale_m * texture_scale[:, k, None]
+        mix = texture_mix(mat.texture, local, scale)
         here = label == float(k)
         for c in range(3):
             base, second = mat.color[c], mat.secondary_color[c]
             value = base if mix is None else base + (second - base) * mix
+            if tint is not None:  # a tint can push an albedo past 1; no surface reflects more than it gets
+                value = (value * tint[:, k, c, None]).clamp(0.0, 1.0)
             out[c] = torch.where(here, value, out[c])
     return tuple(out)  # type: ignore[return-value]
 
 
-def sky(d: tuple[Tensor, Tensor, Tensor], lighting: Lighting) -> RGB:
-    """Sky radiance along unit directions: a horizon-to-zenith gradient and a sun glow."""
+def sky(d: tuple[Tensor, Tensor, Tensor], lighting: Lighting, sun_dir=None, sun_intensity=None) -> RGB:
+    """Sky radiance along unit directions: a horizon-to-zenith gradient and a sun glow.
+
+    ``sun_dir`` (3 components) and ``sun_intensity`` override the lighting's own sun; floats or tensors
+    broadcastable with ``d`` (per-env randomized suns).
+    """
+    sun = lighting.sun_direction if sun_dir is None else sun_dir
+    intensity = lighting.sun_intensity if sun_intensity is None else sun_intensity
     up = d[2].clamp(0.0, 1.0).sqrt()
-    sun = lighting.sun_direction
     glow = (d[0] * sun[0] + d[1] * sun[1] + d[2] * sun[2]).clamp_min(0.0)
-    for _ in range(6):  # cos^64: a tight halo around the sun
+    for _ in range(6):  # cos^64: a tight halo around the sun; on the water it is the sun's glint
         glow = glow * glow
-    glow = glow * lighting.sun_intensity
+    glow = glow * intensity
     return tuple(  # type: ignore[return-value]
         lighting.sky_horizon[c] + (lighting.sky_zenith[c] - lighting.sky_horizon[c]) * up + glow
         for c in range(3)
     )
 
 
-def irradiance(normal: tuple[Tensor, Tensor, Tensor], lighting: Lighting) -> Tensor:
-    """Lambert irradiance factor for unit normals: ambient + sun * max(0, n . l)."""
-    sun = lighting.sun_direction
-    cos = normal[0] * sun[0] + normal[1] * sun[1] + normal[2] * sun[2]
-    return lighting.ambient + lighting.sun_intensity * cos.clamp_min(0.0)
+def irradiance(normal: tuple[Tensor, Tensor, Tensor], sun_dir, sun_intensity, ambient) -> Tensor:
+    """Lambert irradiance factor for unit normals: ``ambient + sun_intensity * max(0, n . sun_dir)``.
+
+    The light's parameters are floats or tensors broadcastable with ``normal`` (per-env values).
+    """
+    cos = normal[0] * sun_dir[0] + normal[1] * sun_dir[1] + normal[2] * sun_dir[2]
+    return ambient + sun_intensity * cos.clamp_min(0.0)
