@@ -205,3 +205,63 @@ def test_demo_pilot_steers_around_an_obstacle_ahead():
     depth[:, 8:14] = 1.5  # a pillar ahead, a little right of center
     _, yaw, _ = pilot(np.array([5.0, 0.0, 0.0, 1.0]), depth)
     assert yaw > 0  # goes round on the left, the wider side
+
+
+def _sheet_size(rows: int, cols: int, cell_w: int, cell_h: int) -> tuple[int, int]:
+    from cuprl import viz
+
+    pad = viz.SHEET_PAD_PX
+    return (
+        viz.SHEET_LABEL_W_PX + cols * cell_w + (cols + 1) * pad,
+        viz.SHEET_TITLE_H_PX + viz.SHEET_HEADER_H_PX + rows * cell_h + (rows + 1) * pad,
+    )
+
+
+def test_render_sheet_worlds_writes_one_png(tmp_path, capsys):
+    from cuprl.sim.world import list_worlds
+
+    out = tmp_path / "sheet.png"
+    assert main(["render", "--sheet", "worlds", "--out", str(out), "--image-size", "16", "--scale", "1"]) == 0
+    # Every shipped world x 4 views, each cell RGB | depth 4 px apart.
+    assert _png_size(out) == _sheet_size(len(list_worlds()), 4, 2 * 16 + 4, 16)
+    assert str(out) in capsys.readouterr().out
+
+
+def test_render_sheet_water_writes_one_png_at_the_default_path(tmp_path, monkeypatch, capsys):
+    from cuprl.sim.optics import WATER_PRESETS
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["render", "--sheet", "water", "--world", "maze", "--image-size", "16"]) == 0
+    # Default --out; every preset x 3 views, RGB only, upscaled 2x by default.
+    out = tmp_path / "out" / "render" / "sheet_water.png"
+    assert _png_size(out) == _sheet_size(len(WATER_PRESETS), 3, 32, 32)
+    assert "sheet_water.png" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--sheet", "worlds", "--pose", "0,0,1,0"], ["--pose", "--sheet"]),
+        (["--sheet", "water", "--goal", "0,0,-0.5"], ["--goal", "--sheet"]),
+        (["--sheet", "worlds", "--world", "pool4"], ["--world", "--sheet worlds"]),
+        (["--sheet", "water", "--water", "turbid"], ["--water", "every water preset"]),
+        (["--sheet", "water", "--out", "sheet.jpg"], ["sheet.jpg", "PNG"]),
+        (["--world", "pool4"], ["needs --out"]),
+    ],
+)
+def test_bad_render_combination_exits_2_naming_the_flags(args, words, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["render", *args, "--image-size", "16"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "Traceback" not in err
+    for word in words:
+        assert word in err
+    assert not any(tmp_path.rglob("*.png")) and not any(tmp_path.rglob("*.jpg"))
+
+
+def test_render_help_documents_the_sheets_and_their_default_paths(capsys):
+    with pytest.raises(SystemExit):
+        main(["render", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    for words in ("--sheet {worlds,water}", "out/render/sheet_worlds.png", "out/render/sheet_water.png"):
+        assert words in out

@@ -126,3 +126,72 @@ def test_episode_frame_layout(pool4):
         caption="step 1",
     )
     assert img.size == (2 * 64 + 4 + 4 + 64, 64 + 24)
+
+
+# ---------------------------------------------------------------------- contact sheets
+def _cell(sheet: Image.Image, row: int, col: int, cell_px: tuple[int, int]) -> Image.Image:
+    """The cell at (row, col) of a sheet laid out as viz.sheet_size documents (default label width)."""
+    w, h = cell_px
+    pad = viz.SHEET_PAD_PX
+    x = viz.SHEET_LABEL_W_PX + pad + col * (w + pad)
+    y = viz.SHEET_TITLE_H_PX + viz.SHEET_HEADER_H_PX + pad + row * (h + pad)
+    return sheet.crop((x, y, x + w, y + h))
+
+
+def test_render_views_matches_one_view_at_a_time():
+    world = load_world("pool4")
+    camera = viz._camera(world, 16, "default")
+    views = viz.standard_views(world)
+    batch = viz.render_views(camera, views)
+    assert batch.rgb.shape == (4, 3, 16, 16) and batch.depth.shape == (4, 16, 16)
+    for i, (_, pos, yaw, pitch, goal) in enumerate(views):
+        one = viz.render_view(camera, pos, yaw, pitch, goal)
+        assert (batch.rgb[i].int() - one.rgb[0].int()).abs().max() <= 1
+        assert (batch.depth[i].int() - one.depth[0].int()).abs().max() <= 1
+
+
+def test_sheet_size_is_the_grid_plus_labels_and_padding():
+    pad = viz.SHEET_PAD_PX
+    w, h = viz.sheet_size(5, 4, (36, 16))
+    assert w == viz.SHEET_LABEL_W_PX + 4 * 36 + 5 * pad
+    assert h == viz.SHEET_TITLE_H_PX + viz.SHEET_HEADER_H_PX + 5 * 16 + 6 * pad
+
+
+def test_world_sheet_has_a_cell_per_world_and_standard_view(tmp_path):
+    worlds = [load_world("empty"), load_world("pool4")]
+    cell = (2 * 16 + 4, 16)  # RGB | depth at scale 1, 4 px apart
+    sheet = viz.world_sheet(worlds, image_size=16, scale=1)
+    assert sheet.size == viz.sheet_size(2, 4, cell)
+    # Row 1, column 3 is pool4 just below the surface, exactly the panel of that view.
+    frames = viz.render_views(viz._camera(worlds[1], 16, "default"), viz.standard_views(worlds[1]))
+    expect = viz.camera_panel(frames.rgb[3], frames.depth[3], scale=1)
+    assert np.array_equal(np.asarray(_cell(sheet, 1, 3, cell)), np.asarray(expect))
+    path = viz.save_png(sheet, tmp_path / "sheets" / "worlds.png")
+    with Image.open(path) as img:
+        assert img.format == "PNG" and img.size == sheet.size
+
+
+def test_water_sheet_has_a_row_per_preset_and_the_views_that_see_water(tmp_path):
+    world = load_world("pool4")
+    sheet = viz.water_sheet(world, ["clear", "turbid"], image_size=16, scale=2)
+    assert sheet.size == viz.sheet_size(2, len(viz.WATER_VIEWS), (32, 32))
+    views = [v for v in viz.standard_views(world) if v[0] in viz.WATER_VIEWS]
+    assert [v[0] for v in views] == ["water", "surface_above", "surface_below"]
+    for row, water in enumerate(["clear", "turbid"]):
+        rgb = viz.render_views(viz._camera(world, 16, water), views).rgb[0].permute(1, 2, 0).numpy()
+        expect = np.repeat(np.repeat(rgb, 2, 0), 2, 1)  # nearest 2x upscale
+        assert np.array_equal(np.asarray(_cell(sheet, row, 0, (32, 32))), expect)
+    # The presets differ under water.
+    assert not np.array_equal(
+        np.asarray(_cell(sheet, 0, 0, (32, 32))), np.asarray(_cell(sheet, 1, 0, (32, 32)))
+    )
+    path = viz.save_png(sheet, tmp_path / "water.png")
+    with Image.open(path) as img:
+        assert img.format == "PNG" and img.size == sheet.size
+
+
+def test_sheets_need_at_least_one_row():
+    with pytest.raises(ValueError, match="at least one world"):
+        viz.world_sheet([], image_size=16)
+    with pytest.raises(ValueError, match="at least one water"):
+        viz.water_sheet(load_world("empty"), [], image_size=16)

@@ -1,8 +1,9 @@
 """The ``cuprl`` command line: parse arguments, call the library, print what was written.
 
-Subcommands: ``render`` (camera views and maps of a world), ``bench sim`` (simulator throughput),
-``demo`` (renders plus a scripted episode as a GIF), ``worlds`` (the shipped worlds). Errors cuprl
-raises on purpose (:class:`cuprl.errors.CuprlError`) print one ``error: ...`` line and exit with 2.
+Subcommands: ``render`` (camera views and maps of a world, or contact sheets of worlds / water presets),
+``bench sim`` (simulator throughput), ``demo`` (renders plus a scripted episode as a GIF), ``worlds`` (the
+shipped worlds). Errors cuprl raises on purpose (:class:`cuprl.errors.CuprlError`) print one
+``error: ...`` line and exit with 2.
 """
 
 from __future__ import annotations
@@ -18,6 +19,12 @@ from pathlib import Path
 from cuprl.errors import ConfigError, CuprlError
 
 POSE_FORMAT = "X,Y,Z,YAW[,PITCH] (m, m, m, rad[, rad]; e.g. 3.6,-3.2,2.5,2.39 or 0,0,0.15,0,-0.6)"
+RENDER_WORLD = "pool4"
+"""``render``'s world when --world is not given."""
+VIEW_SCALE, SHEET_SCALE = 3, 2
+"""``render``'s default upscale: camera views, and contact sheets (many cells, so smaller)."""
+SHEET_OUT = {"worlds": "out/render/sheet_worlds.png", "water": "out/render/sheet_water.png"}
+"""``render --sheet``'s output file when --out is not given."""
 
 
 # ---------------------------------------------------------------------- argument checks
@@ -96,7 +103,16 @@ def cmd_render(args: argparse.Namespace) -> int:
     from cuprl import viz
     from cuprl.sim.world import load_world
 
-    world = load_world(args.world)
+    if args.sheet is not None:
+        return _render_sheet(args)
+    if args.out is None:
+        raise ConfigError(
+            "render needs --out: the output directory, or with --pose the PNG file to write "
+            "(--out is optional only with --sheet worlds|water)"
+        )
+    world = load_world(args.world or RENDER_WORLD)
+    water = args.water or "default"
+    scale = args.scale or VIEW_SCALE
     if args.pose is not None:
         pose = parse_pose(args.pose)
         check_pose_in_arena(world, pose)
@@ -104,12 +120,48 @@ def cmd_render(args: argparse.Namespace) -> int:
         if out.suffix.lower() != ".png":
             raise ConfigError(f"--out {str(out)!r}: with --pose, --out is the PNG file to write (name.png)")
         goal = _parse_numbers("--goal", args.goal, "XYZ", 3, "X,Y,Z in m") if args.goal else None
-        print(viz.render_pose(world, pose, out, goal, args.image_size, args.water, args.scale))
+        print(viz.render_pose(world, pose, out, goal, args.image_size, water, scale))
         return 0
     if args.goal:
         raise ConfigError("--goal only applies with --pose (the standard views use the scenarios' goals)")
-    for path in viz.render_world(world, args.out, args.image_size, args.water, args.scale):
+    for path in viz.render_world(world, args.out, args.image_size, water, scale):
         print(path)
+    return 0
+
+
+def _render_sheet(args: argparse.Namespace) -> int:
+    """``render --sheet worlds|water``: one contact-sheet PNG (see :func:`cuprl.viz.world_sheet`)."""
+    from cuprl import viz
+    from cuprl.sim.optics import WATER_PRESETS
+    from cuprl.sim.world import list_worlds, load_world
+
+    given = [flag for flag, value in (("--pose", args.pose), ("--goal", args.goal)) if value is not None]
+    if given:
+        raise ConfigError(
+            f"{' and '.join(given)} cannot be combined with --sheet: a sheet shows the standard views of "
+            "its worlds; drop --sheet to render one pose"
+        )
+    if args.sheet == "worlds" and args.world is not None:
+        raise ConfigError(
+            f"--world {args.world!r} cannot be combined with --sheet worlds, which shows every shipped "
+            "world; use --sheet water --world W for one world under every water preset"
+        )
+    if args.sheet == "water" and args.water is not None:
+        raise ConfigError(
+            f"--water {args.water!r} cannot be combined with --sheet water, which shows every water "
+            f"preset ({', '.join(WATER_PRESETS)})"
+        )
+    out = Path(args.out or SHEET_OUT[args.sheet])
+    if out.suffix.lower() != ".png":
+        raise ConfigError(f"--out {str(out)!r}: with --sheet, --out is the PNG file to write (name.png)")
+    scale = args.scale or SHEET_SCALE
+    if args.sheet == "worlds":
+        worlds = [load_world(name) for name in list_worlds()]
+        sheet = viz.world_sheet(worlds, args.image_size, scale, args.water or "default")
+    else:
+        world = load_world(args.world or RENDER_WORLD)
+        sheet = viz.water_sheet(world, list(WATER_PRESETS), args.image_size, scale)
+    print(viz.save_png(sheet, out))
     return 0
 
 
@@ -226,14 +278,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = sub.add_parser(
         "render",
-        help="write camera views and top-down maps of a world as PNGs",
-        description="Without --pose: write camera views (RGB beside depth, upscaled) from an air pose, a "
-        "water pose, just above the surface looking down and just below it looking up (poses from the "
-        "world's scenarios), plus topdown.png / topdown_water.png maps with both scenarios, into the "
-        "directory --out. With --pose: write the one view from that pose to the PNG file --out.",
+        help="write camera views, top-down maps or contact sheets of worlds as PNGs",
+        description="Without --pose or --sheet: write camera views (RGB beside depth, upscaled) from an "
+        "air pose, a water pose, just above the surface looking down and just below it looking up (poses "
+        "from the world's scenarios), plus topdown.png / topdown_water.png maps with both scenarios, into "
+        "the directory --out. With --pose: write the one view from that pose to the PNG file --out. "
+        "With --sheet worlds: one PNG with every shipped world (rows) in those four views (columns), "
+        f"each RGB beside depth (default --out {SHEET_OUT['worlds']}). With --sheet water: one PNG with "
+        f"--world (default {RENDER_WORLD}) under every water preset (rows) in the three views that see water "
+        f"(columns), RGB only (default --out {SHEET_OUT['water']}). --sheet takes neither --pose nor "
+        "--goal; --sheet worlds takes no --world, --sheet water no --water.",
     )
-    render.add_argument("--world", default="pool4", help="shipped world name or world file (default: pool4)")
-    render.add_argument("--out", required=True, help="output directory, or the PNG file with --pose")
+    render.add_argument(
+        "--world",
+        help=f"shipped world name or world file (default: {RENDER_WORLD}); with --sheet water, the world "
+        "shown; not with --sheet worlds",
+    )
+    render.add_argument(
+        "--out",
+        help="output directory; the PNG file with --pose or --sheet (required, except with --sheet)",
+    )
+    render.add_argument(
+        "--sheet",
+        choices=("worlds", "water"),
+        help="write one contact sheet: every shipped world x the four views, or one world x every "
+        "water preset",
+    )
     render.add_argument(
         "--pose",
         help=f"render one view from this camera pose: {POSE_FORMAT}; write --pose=-1,... when X is negative",
@@ -244,9 +314,15 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "--image-size", type=_image_size, default=100, help="camera pixels, square (default 100)"
     )
-    render.add_argument("--water", choices=sorted(WATER_PRESETS), default="default", help="water preset")
     render.add_argument(
-        "--scale", type=_positive_int, default=3, help="nearest-neighbour upscale (default 3)"
+        "--water",
+        choices=sorted(WATER_PRESETS),
+        help="water preset (default: default); not with --sheet water",
+    )
+    render.add_argument(
+        "--scale",
+        type=_positive_int,
+        help=f"nearest-neighbour upscale (default {VIEW_SCALE}; {SHEET_SCALE} with --sheet)",
     )
     render.set_defaults(func=cmd_render)
 

@@ -1,7 +1,7 @@
-"""Pictures for people: top-down maps, camera panels, episode frames and GIFs, world renders.
+"""Pictures for people: top-down maps, camera panels, episode frames and GIFs, world renders, contact sheets.
 
-NumPy + Pillow only (plus the simulator's camera for :func:`render_world` / :func:`render_pose`);
-nothing here is on the training hot path.
+NumPy + Pillow only (plus the simulator's camera for :func:`render_world`, :func:`render_pose` and the
+sheets :func:`world_sheet` / :func:`water_sheet`); nothing here is on the training hot path.
 
 Top views map world (x, y) to pixels with +x to the right and +y up (see :func:`world_to_px`); the
 square ``[-extent_m, extent_m]^2`` fills the image.
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 
 from cuprl.sim.geometry import SceneGeometry
 
@@ -288,6 +288,21 @@ def render_view(camera, pos: Sequence[float], yaw: float, pitch: float, goal: Se
     )
 
 
+def render_views(camera, views: Sequence[tuple]):
+    """All ``views`` (tuples as :func:`standard_views` gives them) in one batched ``camera.render`` call.
+
+    Returns:
+        :class:`cuprl.sim.camera.Frames` with N = len(views), in the order of ``views``.
+    """
+    _, pos, yaw, pitch, goal = zip(*views)
+    return camera.render(
+        torch.tensor(pos, dtype=torch.float32),
+        torch.tensor(yaw, dtype=torch.float32),
+        torch.tensor(goal, dtype=torch.float32),
+        torch.tensor(pitch, dtype=torch.float32),
+    )
+
+
 def standard_views(world) -> list[tuple[str, tuple[float, float, float], float, float, tuple]]:
     """The views :func:`render_world` draws: (name, position m, yaw rad, pitch rad, goal m).
 
@@ -371,6 +386,156 @@ def render_pose(
     frames = render_view(camera, (x, y, z), yaw, pitch, goal)
     caption = view_caption(world.name, "view", (x, y, z), yaw, pitch)
     return _save_png(camera_panel(frames.rgb[0], frames.depth[0], scale, caption), Path(out_file))
+
+
+# ---------------------------------------------------------------------- contact sheets
+SHEET_PAD_PX = 12
+"""White space between cells and around the grid, px."""
+SHEET_LABEL_W_PX = 110
+"""Width of the row-label column, px (wider when a label needs it)."""
+SHEET_HEADER_H_PX = 62
+"""Height of the column-label strip (three lines), px."""
+SHEET_TITLE_H_PX = 30
+"""Height of the title strip on top, px."""
+
+VIEW_TITLES = {
+    "air": ("in air", "air-water start"),
+    "water": ("under water", "water-air start"),
+    "surface_above": ("just above the surface", "above the air-water start"),
+    "surface_below": ("just below the surface", "below the water-air start"),
+}
+"""Column labels of the :func:`standard_views`: title, and where the camera is when rows differ in height."""
+
+WATER_VIEWS = ("water", "surface_above", "surface_below")
+"""The standard views in which the water preset changes the picture (the air view sees none)."""
+
+
+def sheet_size(rows: int, cols: int, cell_px: tuple[int, int], label_w_px: int = SHEET_LABEL_W_PX):
+    """(width, height) px of a contact sheet of ``rows`` x ``cols`` cells of ``cell_px`` = (w, h) each.
+
+    Title strip, column-label strip, then the grid; a row-label column on the left; ``SHEET_PAD_PX``
+    around every cell.
+    """
+    w, h = cell_px
+    return (
+        label_w_px + cols * w + (cols + 1) * SHEET_PAD_PX,
+        SHEET_TITLE_H_PX + SHEET_HEADER_H_PX + rows * h + (rows + 1) * SHEET_PAD_PX,
+    )
+
+
+def world_sheet(worlds, image_size: int = 100, scale: int = 2, water: str = "default") -> Image.Image:
+    """A contact sheet: every world in ``worlds`` (rows) in its four :func:`standard_views` (columns).
+
+    Each cell is the camera's RGB beside its depth (:func:`camera_panel`: black near, white far or
+    invalid), upscaled ``scale`` times; a world's views are rendered in one batched call.
+
+    Args:
+        worlds: :class:`cuprl.sim.world.World` objects, one row each, top to bottom.
+        image_size: camera pixels, square.
+        water: the water preset for every row.
+
+    Returns:
+        An RGB image of :func:`sheet_size` (len(worlds), 4, (2 * image_size * scale + 4, image_size * scale)).
+    """
+    worlds = list(worlds)
+    if not worlds:
+        raise ValueError("world_sheet needs at least one world")
+    cells, views = [], [standard_views(w) for w in worlds]
+    for world, world_views in zip(worlds, views):
+        camera = _camera(world, image_size, water)
+        frames = render_views(camera, world_views)
+        cells.append([camera_panel(frames.rgb[i], frames.depth[i], scale) for i in range(len(world_views))])
+    title = (
+        f"Standard views of {len(worlds)} world(s): each cell RGB | depth (black near, white at "
+        f"{camera.cfg.depth_max_m:g} m or none); {image_size} px camera, water '{water}'"
+    )
+    return _grid(cells, [w.name for w in worlds], _view_labels(views), title)
+
+
+def water_sheet(world, waters: Sequence[str], image_size: int = 100, scale: int = 2) -> Image.Image:
+    """``world`` under every water preset in ``waters`` (rows) for the :data:`WATER_VIEWS` (columns).
+
+    Cells are RGB only, upscaled ``scale`` times: the water preset changes the colours, and the depth
+    images are in :func:`world_sheet`. Each preset's views are rendered in one batched call.
+
+    Args:
+        world: a :class:`cuprl.sim.world.World`.
+        waters: preset names (:data:`cuprl.sim.optics.WATER_PRESETS`), one row each, top to bottom.
+        image_size: camera pixels, square.
+
+    Returns:
+        An RGB image of :func:`sheet_size` (len(waters), 3, (image_size * scale, image_size * scale)).
+    """
+    waters = list(waters)
+    if not waters:
+        raise ValueError("water_sheet needs at least one water preset")
+    views = [v for v in standard_views(world) if v[0] in WATER_VIEWS]
+    size = (image_size * scale, image_size * scale)
+    cells = []
+    for water in waters:
+        rgb = render_views(_camera(world, image_size, water), views).rgb.permute(0, 2, 3, 1).numpy()
+        cells.append([Image.fromarray(np.ascontiguousarray(im)).resize(size, Image.NEAREST) for im in rgb])
+    title = f"{world.name} under {len(waters)} water preset(s): RGB; {image_size} px camera"
+    return _grid(cells, waters, _view_labels([views]), title)
+
+
+def _view_labels(views_per_row: Sequence[Sequence[tuple]]) -> list[str]:
+    """Three-line column labels: the view's title, its height (when all rows share it), its pitch.
+
+    Short lines, so that they fit over a 200 px cell.
+    """
+    labels = []
+    for column in zip(*views_per_row):
+        name, pos, _, pitch, _ = column[0]
+        title, start = VIEW_TITLES.get(name, (name, "varies"))
+        where = f"z {pos[2]:+.2f} m" if len({round(v[1][2], 3) for v in column}) == 1 else start
+        look = "level" if pitch == 0 else f"looking {'up' if pitch > 0 else 'down'} ({pitch:+.1f} rad)"
+        labels.append(f"{title}\n{where}\n{look}")
+    return labels
+
+
+def _grid(cells: list[list[Image.Image]], row_labels, col_labels, title: str) -> Image.Image:
+    """Paste equal-sized ``cells`` (rows of images) on white under a title and column labels."""
+    w, h = cells[0][0].size
+    small, large = _font(14), _font(17)
+    probe = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    label_w = max(
+        SHEET_LABEL_W_PX, *(probe.textbbox((0, 0), t, font=large)[2] + 2 * SHEET_PAD_PX for t in row_labels)
+    )
+    canvas = Image.new("RGB", sheet_size(len(cells), len(cells[0]), (w, h), label_w), (255, 255, 255))
+    draw = ImageDraw.Draw(canvas)
+    draw.text((SHEET_PAD_PX, 6), title, fill=TEXT_COLOR, font=large)
+    top = SHEET_TITLE_H_PX + SHEET_HEADER_H_PX
+    for j, label in enumerate(col_labels):
+        x = label_w + SHEET_PAD_PX + j * (w + SHEET_PAD_PX)
+        for k, line in enumerate(label.split("\n")):
+            line_w = probe.textbbox((0, 0), line, font=small)[2]
+            # Centred over the cell, or left-aligned with it when the line is wider than the cell.
+            draw.text(
+                (x + max(0, (w - line_w) // 2), SHEET_TITLE_H_PX + 4 + 18 * k),
+                line,
+                fill=TEXT_COLOR,
+                font=small,
+            )
+    for i, (label, row) in enumerate(zip(row_labels, cells)):
+        y = top + SHEET_PAD_PX + i * (h + SHEET_PAD_PX)
+        draw.text((SHEET_PAD_PX, y + h // 2 - 10), label, fill=TEXT_COLOR, font=large)
+        for j, cell in enumerate(row):
+            canvas.paste(cell, (label_w + SHEET_PAD_PX + j * (w + SHEET_PAD_PX), y))
+    return canvas
+
+
+def _font(size_px: int):
+    """Pillow's built-in font at ``size_px`` (Pillow >= 10.1), else its fixed-size bitmap font."""
+    try:
+        return ImageFont.load_default(size=size_px)
+    except TypeError:
+        return ImageFont.load_default()
+
+
+def save_png(img: Image.Image, path: str | Path) -> Path:
+    """Write ``img`` as an optimized PNG, creating the parent directory; returns the path."""
+    return _save_png(img, Path(path))
 
 
 def _save_png(img: Image.Image, path: Path) -> Path:
