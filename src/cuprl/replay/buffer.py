@@ -1,0 +1,505 @@
+"""The replay buffer: frame-once storage + a sampler + the ring writer, for N parallel envs (SPEC §8).
+
+Feeding it from the native vector env (Gymnasium next-step autoreset)::
+
+    buffer = ReplayBuffer.for_env(ReplayConfig(), env, seed=0)
+    obs, _ = env.reset_tensor(seed=0)
+    buffer.add(obs)                                   # a reset: every row starts an episode
+    while training:
+        action = agent.act(obs)
+        obs, reward, terminated, truncated, _ = env.step_tensor(action)
+        buffer.add(obs, action, reward, terminated, truncated)
+        batch = buffer.sample(170)
+        td_abs = combine_td_errors(td1, td2)         # the critic update's |δ|
+        buffer.update_priorities(batch.indices, td_abs, batch.sampled_at)
+
+Rows that ended on the previous ``add`` are this step's reset rows; the buffer infers it (pass
+``episode_start`` to override). Their slot starts an episode and holds no transition, so no transition
+spans an autoreset; a terminal or truncated step's observation is the true final one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from cuprl.config import check_positive
+from cuprl.errors import CheckpointError, ConfigError
+from cuprl.replay.sampler import PrioritizedSampler, UniformSampler
+from cuprl.replay.storage import (
+    FrameStorage,
+    capacity_per_env,
+    check_fits,
+    slot_bytes,
+    storage_bytes,
+)
+from cuprl.replay.writer import RingWriter
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """Replay memory settings. Build from plain data with ``cuprl.config.from_dict(ReplayConfig, d)``.
+
+    Attributes:
+        capacity: transitions kept, over all envs (paper: 100 000); each env gets ceil(capacity / N)
+            slots of the ring.
+        prioritized: proportional prioritized replay (CUPRL, Depth-CUPRL, SAC-CNN-prio) or uniform (CURL).
+        alpha: priority exponent α (ref code: 0.6); 0 is exactly uniform.
+        beta0: initial importance-sampling exponent β (ref code: 0.4), annealed linearly to 1.
+        beta_steps: ``sample`` calls over which β reaches 1 (ours: 100 000, one per update).
+        eps: ε of p = |δ| + ε (ours: 1e-6).
+        frame_stack: frames per stacked observation, k (paper: 3); must match the env's.
+        store_rgb, store_depth: keep RGB / depth frames (ours: both; switch off what the algorithm never
+            reads, e.g. RGB for the depth-only baselines: 30 KB of 40 KB per transition at 100 x 100).
+    """
+
+    capacity: int = 100_000
+    prioritized: bool = True
+    alpha: float = 0.6
+    beta0: float = 0.4
+    beta_steps: int = 100_000
+    eps: float = 1e-6
+    frame_stack: int = 3
+    store_rgb: bool = True
+    store_depth: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("capacity", "beta_steps", "frame_stack"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ConfigError(f"ReplayConfig.{name}={value!r} must be an integer >= 1")
+        for name in ("prioritized", "store_rgb", "store_depth"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"ReplayConfig.{name}={getattr(self, name)!r} must be true or false")
+        for name in ("alpha", "beta0", "eps"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise ConfigError(f"ReplayConfig.{name}={value!r} must be a number")
+        if not 0 <= self.alpha < float("inf"):
+            raise ConfigError(f"ReplayConfig.alpha={self.alpha!r} must be a finite number >= 0 (0: uniform)")
+        if not 0 <= self.beta0 <= 1:
+            raise ConfigError(f"ReplayConfig.beta0={self.beta0!r} must lie in [0, 1]")
+        check_positive("ReplayConfig.eps", self.eps)
+
+
+@dataclass(frozen=True)
+class ReplayBatch:
+    """A sampled batch of B transitions, on the buffer's device.
+
+    The k + 1 distinct frames of each transition are gathered once; the stacks are views of them
+    (``rgb`` and ``next_rgb`` overlap in k - 1 frames): read them, do not modify them in place.
+
+    Attributes:
+        rgb_frames: (B, k + 1, 3, H, W) uint8, oldest first, or None without stored RGB.
+        depth_frames: (B, k + 1, H, W) uint8, or None without stored depth.
+        pose, next_pose: (B, P) float32.
+        action: (B, A) float32. reward: (B,) float32.
+        done: (B,) float32, 1 where the step was **terminal** (the bootstrap mask); time-limit
+            truncation is not done.
+        truncated: (B,) bool, the step hit the time limit (its next observation is the true final one).
+        weights: (B,) float32 importance weights (all 1 for uniform replay).
+        indices: (B,) int64 flat storage indices, for :meth:`ReplayBuffer.update_priorities`.
+        sampled_at: the buffer's env-step count when sampled (lets late priority updates skip
+            transitions overwritten since).
+    """
+
+    rgb_frames: Tensor | None
+    depth_frames: Tensor | None
+    pose: Tensor
+    action: Tensor
+    reward: Tensor
+    next_pose: Tensor
+    done: Tensor
+    truncated: Tensor
+    weights: Tensor
+    indices: Tensor
+    sampled_at: int
+
+    @property
+    def frame_stack(self) -> int:
+        frames = self.rgb_frames if self.rgb_frames is not None else self.depth_frames
+        return frames.shape[1] - 1 if frames is not None else 0
+
+    @property
+    def rgb(self) -> Tensor | None:
+        """(B, 3k, H, W) uint8 observation stack, oldest frame first (the env's ``rgb``)."""
+        return None if self.rgb_frames is None else self.rgb_frames[:, :-1].flatten(1, 2)
+
+    @property
+    def next_rgb(self) -> Tensor | None:
+        """(B, 3k, H, W) uint8 next-observation stack."""
+        return None if self.rgb_frames is None else self.rgb_frames[:, 1:].flatten(1, 2)
+
+    @property
+    def depth(self) -> Tensor | None:
+        """(B, k, H, W) uint8 observation depth stack (the env's ``depth``)."""
+        return None if self.depth_frames is None else self.depth_frames[:, :-1]
+
+    @property
+    def next_depth(self) -> Tensor | None:
+        """(B, k, H, W) uint8 next-observation depth stack."""
+        return None if self.depth_frames is None else self.depth_frames[:, 1:]
+
+    def __len__(self) -> int:
+        return self.indices.numel()
+
+
+def bytes_needed(
+    cfg: ReplayConfig, image_hw: tuple[int, int], pose_dim: int, action_dim: int = 3, num_envs: int = 1
+) -> int:
+    """Bytes a :class:`ReplayBuffer` with these settings allocates (storage + sampler)."""
+    c = capacity_per_env(cfg.capacity, num_envs)
+    store = storage_bytes(c, num_envs, image_hw, pose_dim, action_dim, cfg.store_rgb, cfg.store_depth)
+    sampler = PrioritizedSampler if cfg.prioritized else UniformSampler
+    return store + sampler.bytes_needed(c * num_envs)
+
+
+def bytes_per_transition(
+    cfg: ReplayConfig, image_hw: tuple[int, int], pose_dim: int, action_dim: int = 3, num_envs: int = 1
+) -> float:
+    """:func:`bytes_needed` per stored transition (per slot of the ring)."""
+    c = capacity_per_env(cfg.capacity, num_envs)
+    return bytes_needed(cfg, image_hw, pose_dim, action_dim, num_envs) / (c * num_envs)
+
+
+class ReplayBuffer:
+    """Frame-once replay for N parallel envs. See the module docstring for the feeding loop.
+
+    Args:
+        cfg: the settings.
+        image_hw: (H, W) of the env's frames.
+        pose_dim: P, length of the pose vector. action_dim: A.
+        num_envs: N, envs writing one row each per :meth:`add`.
+        device: where storage, sampling and batches live ("cpu", "cuda", ...).
+        seed: seeds the buffer's own generator (``None``: nondeterministic).
+
+    Raises:
+        ConfigError: if the buffer cannot fit in the memory available on ``device`` (checked before
+            allocating), or a ring per env too short for a stack.
+    """
+
+    def __init__(
+        self,
+        cfg: ReplayConfig,
+        image_hw: tuple[int, int],
+        pose_dim: int,
+        action_dim: int = 3,
+        num_envs: int = 1,
+        device: torch.device | str = "cpu",
+        seed: int | None = None,
+    ) -> None:
+        if not isinstance(cfg, ReplayConfig):
+            raise ConfigError(f"cfg must be a ReplayConfig, got {type(cfg).__name__}")
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ConfigError(f"num_envs={num_envs!r} must be an integer >= 1")
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.num_envs = num_envs
+        self.image_hw = (int(image_hw[0]), int(image_hw[1]))
+        self.pose_dim, self.action_dim = int(pose_dim), int(action_dim)
+        c = capacity_per_env(cfg.capacity, num_envs)
+        if c <= cfg.frame_stack:
+            raise ConfigError(
+                f"replay capacity {cfg.capacity} over {num_envs} envs leaves {c} slots per env; a "
+                f"{cfg.frame_stack}-frame stack needs more than {cfg.frame_stack}: raise capacity"
+            )
+        self._check_memory(c)
+        self.storage = FrameStorage(
+            c,
+            num_envs,
+            self.image_hw,
+            self.pose_dim,
+            self.action_dim,
+            cfg.store_rgb,
+            cfg.store_depth,
+            cfg.frame_stack,
+            self.device,
+        )
+        if cfg.prioritized:
+            self.sampler: UniformSampler | PrioritizedSampler = PrioritizedSampler(
+                c * num_envs, cfg.alpha, cfg.beta0, cfg.beta_steps, cfg.eps, self.device
+            )
+        else:
+            self.sampler = UniformSampler(c * num_envs, self.device)
+        self.writer = RingWriter(c, num_envs, self.device)
+        self.generator = torch.Generator(device=self.device)
+        if seed is None:
+            self.generator.seed()
+        else:
+            self.generator.manual_seed(int(seed))
+
+    @classmethod
+    def for_env(
+        cls, cfg: ReplayConfig, env: Any, seed: int | None = None, device: torch.device | str | None = None
+    ) -> ReplayBuffer:
+        """A buffer shaped for a :class:`~cuprl.envs.huauv_nav.HUAUVNavVectorEnv` (on its device).
+
+        Raises:
+            ConfigError: ``cfg.frame_stack`` differs from the env's.
+        """
+        base = getattr(env, "unwrapped", env)
+        obs_space = base.single_observation_space
+        k_env, h, w = obs_space["depth"].shape
+        if k_env != cfg.frame_stack:
+            raise ConfigError(
+                f"ReplayConfig.frame_stack={cfg.frame_stack} but the env stacks {k_env} frames; set both "
+                "to the same value"
+            )
+        return cls(
+            cfg,
+            (h, w),
+            obs_space["pose"].shape[0],
+            base.single_action_space.shape[0],
+            base.num_envs,
+            device if device is not None else getattr(base, "device", "cpu"),
+            seed,
+        )
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def capacity_per_env(self) -> int:
+        return self.storage.capacity_per_env
+
+    @property
+    def bytes_per_transition(self) -> float:
+        """Bytes this buffer holds per stored transition (storage and sampler)."""
+        return bytes_per_transition(self.cfg, self.image_hw, self.pose_dim, self.action_dim, self.num_envs)
+
+    def __len__(self) -> int:
+        """Number of valid transitions: complete stacks, none spanning an episode start."""
+        return len(self.sampler)
+
+    def _check_memory(self, c: int) -> None:
+        cfg = self.cfg
+        needed = bytes_needed(cfg, self.image_hw, self.pose_dim, self.action_dim, self.num_envs)
+        parts = slot_bytes(self.image_hw, self.pose_dim, self.action_dim, cfg.store_rgb, cfg.store_depth)
+        per = needed / (c * self.num_envs)
+        detail = ", ".join(f"{k} {v} B" for k, v in parts.items() if v)
+        check_fits(
+            needed,
+            self.device,
+            f"{c * self.num_envs} transitions x {per / 1000:.1f} KB: {detail}, plus the sampler",
+            "lower ReplayConfig.capacity, use smaller images (image_size), or switch off a modality the "
+            "algorithm does not read (store_rgb / store_depth = false)",
+        )
+
+    # ------------------------------------------------------------------ writing
+    def add(
+        self,
+        obs: Any,
+        action: Tensor | None = None,
+        reward: Tensor | None = None,
+        terminated: Tensor | None = None,
+        truncated: Tensor | None = None,
+        episode_start: Tensor | None = None,
+    ) -> None:
+        """Store one env step of all N envs: the observation it returned and the step that led there.
+
+        Args:
+            obs: the env's observation: a :class:`~cuprl.envs.huauv_nav.TensorObs` (``rgb_frame``
+                (N, 3, H, W), ``depth_frame`` (N, 1, H, W) or (N, H, W), ``pose`` (N, P)), or a mapping
+                with those keys, or with the stacked ``rgb`` / ``depth`` (the newest frame is taken).
+            action, reward, terminated, truncated: the step's (N, A), (N,), (N,), (N,); all omitted for
+                the observation of ``reset`` (every row then starts an episode).
+            episode_start: (N,) bool rows whose observation starts an episode. Default: all rows after a
+                reset, else the rows that ended on the previous ``add`` (next-step autoreset).
+
+        Raises:
+            ValueError: a tensor of the wrong shape, or a first ``add`` that is not a reset.
+        """
+        n, dev = self.num_envs, self.device
+        step = (action, reward, terminated, truncated)
+        if any(x is None for x in step) and any(x is not None for x in step):
+            raise ValueError(
+                "pass action, reward, terminated and truncated together (an env step) or none (a reset)"
+            )
+        is_reset = action is None
+        if is_reset:
+            action = torch.zeros(n, self.action_dim, device=dev)
+            reward = torch.zeros(n, device=dev)
+            terminated = truncated = torch.zeros(n, dtype=torch.bool, device=dev)
+        if episode_start is None:
+            start = torch.ones(n, dtype=torch.bool, device=dev) if is_reset else self.writer.ended
+        else:
+            start = self._check(episode_start, (n,), "episode_start").to(torch.bool)
+        if self.writer.steps == 0 and not bool(start.all()):
+            raise ValueError(
+                "the first add() must be the observation of a reset (every row an episode start): call "
+                "add(obs) after env.reset_tensor()"
+            )
+        rgb, depth, pose = self._frames(obs)
+        fields = {
+            "rgb": rgb,
+            "depth": depth,
+            "pose": pose,
+            "action": self._check(action, (n, self.action_dim), "action").to(torch.float32),
+            "reward": self._check(reward, (n,), "reward").to(torch.float32),
+            "terminated": self._check(terminated, (n,), "terminated").to(torch.bool),
+            "truncated": self._check(truncated, (n,), "truncated").to(torch.bool),
+        }
+        self.writer.write(self.storage, self.sampler, fields, start)
+
+    def _frames(self, obs: Any) -> tuple[Tensor | None, Tensor | None, Tensor]:
+        """The newest RGB frame (N, 3, H, W), depth frame (N, H, W) and pose (N, P) of ``obs``."""
+
+        def get(key: str) -> Any:
+            return obs.get(key) if isinstance(obs, Mapping) else getattr(obs, key, None)
+
+        n, (h, w) = self.num_envs, self.image_hw
+        rgb = depth = None
+        if self.cfg.store_rgb:
+            rgb = get("rgb_frame")
+            if rgb is None and get("rgb") is not None:
+                rgb = torch.as_tensor(get("rgb"))[:, -3:]
+            if rgb is None:
+                raise ValueError("store_rgb is on but the observation has no 'rgb_frame' or 'rgb'")
+            rgb = self._check(rgb, (n, 3, h, w), "rgb frame", torch.uint8)
+        if self.cfg.store_depth:
+            depth = get("depth_frame")
+            if depth is None and get("depth") is not None:
+                depth = torch.as_tensor(get("depth"))[:, -1:]
+            if depth is None:
+                raise ValueError("store_depth is on but the observation has no 'depth_frame' or 'depth'")
+            depth = torch.as_tensor(depth)
+            if depth.dim() == 4 and depth.shape[1] == 1:
+                depth = depth[:, 0]
+            depth = self._check(depth, (n, h, w), "depth frame", torch.uint8)
+        pose = get("pose")
+        if pose is None:
+            raise ValueError("the observation has no 'pose'")
+        return rgb, depth, self._check(pose, (n, self.pose_dim), "pose").to(torch.float32)
+
+    def _check(self, x: Any, shape: tuple[int, ...], name: str, dtype: torch.dtype | None = None) -> Tensor:
+        t = torch.as_tensor(x, device=self.device)
+        if tuple(t.shape) != shape:
+            raise ValueError(f"{name} has shape {tuple(t.shape)}; this buffer expects {shape}")
+        if dtype is not None and t.dtype != dtype:
+            raise ValueError(f"{name} has dtype {t.dtype}; this buffer stores {dtype}")
+        return t
+
+    # ------------------------------------------------------------------ reading
+    def sample(self, batch_size: int, out: ReplayBatch | None = None) -> ReplayBatch:
+        """Draw ``batch_size`` transitions with replacement (uniform or prioritized, per the config).
+
+        Args:
+            out: a batch from an earlier call of the same size; its frame tensors are refilled instead of
+                allocating new ones (the image gather is memory-bound, and fresh pages cost as much
+                again on CPU). That earlier batch's images then change: use it only when done with it.
+
+        Raises:
+            RuntimeError: the buffer holds no valid transition yet.
+        """
+        if not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"batch_size={batch_size!r} must be an integer >= 1")
+        if len(self) == 0:
+            raise RuntimeError(
+                "the replay buffer holds no complete transition yet: add a reset and at least one step"
+            )
+        indices, weights = self.sampler.sample(batch_size, self.generator)
+        return self._batch(indices, weights, out)
+
+    def get(self, indices: Tensor) -> ReplayBatch:
+        """The transitions at ``indices`` (B,) int64 flat storage indices (weights 1).
+
+        Raises:
+            ValueError: an index is out of range or holds no valid transition.
+        """
+        indices = torch.as_tensor(indices, dtype=torch.int64, device=self.device).reshape(-1)
+        cap = self.sampler.capacity
+        if indices.numel() and (int(indices.min()) < 0 or int(indices.max()) >= cap):
+            raise ValueError(f"replay indices must lie in [0, {cap})")
+        if not bool(self.sampler.valid[indices].all()):
+            raise ValueError("some indices hold no valid transition (episode start, empty or expired)")
+        return self._batch(indices, torch.ones(indices.numel(), device=self.device), None)
+
+    def _batch(self, indices: Tensor, weights: Tensor, out: ReplayBatch | None) -> ReplayBatch:
+        st, n = self.storage, self.num_envs
+        pos, env = indices // n, indices % n
+        positions = st.frame_positions(pos, env)
+        out_rgb = out_depth = None
+        if out is not None and out.indices.numel() == indices.numel():
+            out_rgb, out_depth = out.rgb_frames, out.depth_frames
+        rgb, depth = st.gather_frames(positions, env, out_rgb, out_depth)
+        prev = positions[:, -2]
+        return ReplayBatch(
+            rgb_frames=rgb,
+            depth_frames=depth,
+            pose=st.pose[prev, env],
+            action=st.action[pos, env],
+            reward=st.reward[pos, env],
+            next_pose=st.pose[pos, env],
+            done=st.terminated[pos, env].to(torch.float32),
+            truncated=st.truncated[pos, env],
+            weights=weights,
+            indices=indices,
+            sampled_at=self.writer.steps,
+        )
+
+    def locate(self, indices: Tensor) -> tuple[Tensor, Tensor]:
+        """``(env, step)`` of the next observation of each flat index: its env and its env-step number."""
+        indices = torch.as_tensor(indices, dtype=torch.int64, device=self.device)
+        return indices % self.num_envs, self.writer.step_of(indices // self.num_envs)
+
+    # ------------------------------------------------------------------ priorities
+    def update_priorities(self, indices: Tensor, td_abs: Tensor, sampled_at: int | None = None) -> None:
+        """Set the priorities of sampled transitions to |δ| + ε (no-op for uniform replay).
+
+        Args:
+            indices: (B,) the batch's ``indices``.
+            td_abs: (B,) or (B, 1) |δ| per transition, e.g. :func:`~cuprl.replay.sampler.combine_td_errors`.
+            sampled_at: the batch's ``sampled_at``; transitions overwritten since then are skipped
+                (without it, only ones that are no longer valid are).
+        """
+        if not self.cfg.prioritized:
+            return
+        indices = torch.as_tensor(indices, dtype=torch.int64, device=self.device).reshape(-1)
+        td_abs = torch.as_tensor(td_abs, device=self.device).reshape(-1)
+        if td_abs.numel() != indices.numel():
+            raise ValueError(f"td_abs has {td_abs.numel()} values for {indices.numel()} indices")
+        if sampled_at is not None and sampled_at < self.writer.steps:
+            fresh = self.writer.step_of(indices // self.num_envs) < sampled_at
+            indices, td_abs = indices[fresh], td_abs[fresh]
+        self.sampler.update_priorities(indices, td_abs)
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume: config, shapes, storage, sampler, writer and generator state.
+
+        Tensors are the buffer's own (not copies); save them before the buffer changes.
+        """
+        return {
+            "config": dataclasses.asdict(self.cfg),
+            "shape": self._shape(),
+            "storage": self.storage.state_dict(),
+            "sampler": self.sampler.state_dict(),
+            "writer": self.writer.state_dict(),
+            "generator": self.generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output into this (identically configured) buffer.
+
+        Raises:
+            CheckpointError: the checkpoint's config or shapes differ from this buffer's.
+        """
+        try:
+            config, shape = state["config"], state["shape"]
+        except (KeyError, TypeError) as exc:
+            raise CheckpointError(f"not a replay buffer state (missing {exc})") from exc
+        if config != dataclasses.asdict(self.cfg) or tuple(shape) != self._shape():
+            raise CheckpointError(
+                f"replay checkpoint was made with config {config} and shape {tuple(shape)}; this buffer "
+                f"has {dataclasses.asdict(self.cfg)} and {self._shape()}"
+            )
+        self.storage.load_state_dict(state["storage"])
+        self.sampler.load_state_dict(state["sampler"])
+        self.writer.load_state_dict(state["writer"])
+        self.generator.set_state(state["generator"].cpu())
+
+    def _shape(self) -> tuple[int, ...]:
+        return (self.num_envs, *self.image_hw, self.pose_dim, self.action_dim)
