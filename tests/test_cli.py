@@ -265,3 +265,18 @@ def test_render_help_documents_the_sheets_and_their_default_paths(capsys):
     out = " ".join(capsys.readouterr().out.split())
     for words in ("--sheet {worlds,water}", "out/render/sheet_worlds.png", "out/render/sheet_water.png"):
         assert words in out
+
+
+def test_bench_render_times_both_optics_and_stereo(tmp_path, capsys):
+    js = tmp_path / "r.json"
+    args = ["bench", "render", "--num-envs", "2", "--frames", "1", "--image-size", "16", "--device", "cpu"]
+    assert main([*args, "--world", "empty", "--stereo", "--json", str(js)]) == 0
+    result = json.loads(js.read_text())
+    for name in ("optics_off", "optics_on", "stereo"):
+        assert result[name]["frames_per_s"] > 0 and result[name]["render_ms"] > 0
+    assert result["stereo"]["match_ms"] > 0
+    assert result["optics_ratio"] == pytest.approx(
+        result["optics_on"]["render_ms"] / result["optics_off"]["render_ms"]
+    )
+    assert MACHINE_KEYS <= result["machine"].keys() and result["num_envs"] == 2
+    assert "on/off time" in capsys.readouterr().out

@@ -335,3 +335,13 @@ def test_cuda_vector_env_matches_cpu():
         torch.testing.assert_close(rew_g.cpu(), rew_c, rtol=1e-4, atol=1e-5)
         assert torch.equal(term_g.cpu(), term_c)
         close(obs_c, obs_g, info_c, info_g)
+
+
+def test_randomized_env_passes_the_checker_and_replays_from_its_seed(make_env):
+    env = make_env(world="pool4", randomize=True)
+    check_env(env.unwrapped, skip_render_check=True)
+    first, _ = env.reset(seed=5)
+    again, _ = env.reset(seed=5)
+    assert np.array_equal(first["rgb"], again["rgb"])
+    other, _ = env.reset(seed=6)
+    assert not np.array_equal(first["rgb"], other["rgb"])

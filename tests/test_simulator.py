@@ -44,8 +44,11 @@ def place(state: SimState, pos, yaw=None, goal=None) -> SimState:
 
 
 def states_equal(a: SimState, b: SimState) -> bool:
-    fields = [(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a) if f.name != "body"]
-    fields += [(getattr(a.body, f.name), getattr(b.body, f.name)) for f in dataclasses.fields(a.body)]
+    nested = ("body", "appearance")
+    fields = [(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a) if f.name not in nested]
+    for name in nested:
+        x, y = getattr(a, name), getattr(b, name)
+        fields += [(getattr(x, f.name), getattr(y, f.name)) for f in dataclasses.fields(x)]
     return all(torch.equal(x, y) for x, y in fields)
 
 

@@ -1,6 +1,7 @@
 """Benchmarks (SPEC §10): what ``cuprl bench`` measures, as plain dicts; the CLI only parses and prints.
 
-:func:`bench_sim` times the native vector env's tensor path with random actions and full observations
+:func:`bench_render` times the camera alone, with and without the water-surface optics, and stereo
+depth. :func:`bench_sim` times the native vector env's tensor path with random actions and full observations
 (RGB + depth, frame stacks), the way a training loop drives it. :func:`machine_info` describes where a
 number came from; every result carries it. :func:`update_markdown` keeps a Markdown table of results
 with one row per configuration.
@@ -9,6 +10,7 @@ with one row per configuration.
 from __future__ import annotations
 
 import datetime
+import functools
 import os
 import platform
 import re
@@ -170,6 +172,104 @@ def bench_sim(
         "dynamics": dynamics,
         "image_size": image_size,
         "frame_stack": frame_stack,
+        "torch_version": torch.__version__,
+        "machine": dict(machine_info(dev), other_cpu_load_cores=others),
+        "timestamp": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def bench_render(
+    num_envs: int,
+    frames: int,
+    world: str = "pool4",
+    device: str = "cpu",
+    compile: bool = False,
+    image_size: int = 100,
+    stereo: bool = False,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Frames per second of the camera alone, with and without the surface optics (and stereo depth).
+
+    The views are the first observations of ``num_envs`` training episodes (starts alternate air and
+    water, as in training), rendered ``frames`` times each after two untimed warm-up renders. Both
+    optics settings are timed in the same call, so their ratio compares like with like.
+
+    Returns:
+        A JSON-ready dict: ``optics_off`` and ``optics_on`` (each ``frames_per_s``, ``render_ms`` per
+        batch of N, ``warmup_s``), ``optics_ratio`` (on / off time), ``stereo`` (the same for stereo
+        depth estimation of the batch, with ``render_ms`` and ``match_ms`` split, or None), ``num_envs``,
+        ``world``, ``device``, ``compile``, ``image_size``, ``machine``, ``timestamp``.
+    """
+    import dataclasses
+
+    from cuprl.envs.huauv_nav import resolve_device
+    from cuprl.sim.camera import Camera, CameraConfig
+    from cuprl.sim.simulator import SimConfig, Simulator
+
+    if not isinstance(num_envs, int) or num_envs < 1:
+        raise ConfigError(f"bench render: num_envs={num_envs!r} must be an integer >= 1")
+    if not isinstance(frames, int) or frames < 1:
+        raise ConfigError(f"bench render: frames={frames!r} must be an integer >= 1")
+    dev = resolve_device(device)
+    cam_cfg = CameraConfig(width_px=image_size, height_px=image_size)
+    sim = Simulator(SimConfig(world=world, camera=cam_cfg), dev)
+    state, _ = sim.init_state(torch.arange(num_envs, device=dev) + seed)
+    pos, yaw, goal = state.body.pos, state.body.yaw, state.goal
+
+    def timed(render) -> dict[str, float]:
+        t0 = time.perf_counter()
+        for _ in range(2):
+            render()
+        _sync(dev)
+        warmup_s = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        for _ in range(frames):
+            render()
+        _sync(dev)
+        elapsed = time.perf_counter() - t1
+        return {
+            "frames_per_s": num_envs * frames / elapsed,
+            "render_ms": 1e3 * elapsed / frames,
+            "warmup_s": warmup_s,
+        }
+
+    results: dict[str, Any] = {}
+    busy0, ours0, t_all = cpu_busy_s(), time.process_time(), time.perf_counter()
+    for name, optics_on in (("optics_off", False), ("optics_on", True)):
+        camera = Camera.for_world(
+            sim.world, dataclasses.replace(cam_cfg, surface_optics=optics_on), dev, compile
+        )
+        results[name] = timed(functools.partial(camera.render, pos, yaw, goal))
+    stereo_result = None
+    if stereo:
+        from cuprl.sim.stereo import StereoDepth
+
+        depth = StereoDepth(sim.world, cam_cfg, device=dev, compile=compile)
+        stereo_result = timed(functools.partial(depth.estimate, pos, yaw, goal))
+        pair = depth.render_pair(pos, yaw, goal)
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            depth.render_pair(pos, yaw, goal)
+        _sync(dev)
+        t1 = time.perf_counter()
+        for _ in range(frames):
+            depth.reduce(depth.match(pair))
+        t2 = time.perf_counter()
+        stereo_result.update(render_ms=1e3 * (t1 - t0) / frames, match_ms=1e3 * (t2 - t1) / frames)
+    elapsed_all = time.perf_counter() - t_all
+    busy1, ours1 = cpu_busy_s(), time.process_time()
+    others = None if busy0 is None else max(0.0, (busy1 - busy0) - (ours1 - ours0)) / elapsed_all
+    return {
+        "benchmark": "render",
+        **results,
+        "optics_ratio": results["optics_on"]["render_ms"] / results["optics_off"]["render_ms"],
+        "stereo": stereo_result,
+        "num_envs": num_envs,
+        "frames": frames,
+        "world": world,
+        "device": str(dev),
+        "compile": bool(compile),
+        "image_size": image_size,
         "torch_version": torch.__version__,
         "machine": dict(machine_info(dev), other_cpu_load_cores=others),
         "timestamp": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

@@ -180,6 +180,43 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_render(args: argparse.Namespace) -> int:
+    from cuprl import bench
+
+    results = []
+    with _torch_threads(args.threads):
+        for n in args.num_envs:
+            r = bench.bench_render(
+                num_envs=n,
+                frames=args.frames,
+                world=args.world,
+                device=args.device,
+                compile=args.compile,
+                image_size=args.image_size,
+                stereo=args.stereo,
+                seed=args.seed,
+            )
+            off, on = r["optics_off"], r["optics_on"]
+            line = (
+                f"render N={n:<5d} optics off {off['frames_per_s']:9.1f} frames/s, "
+                f"on {on['frames_per_s']:9.1f} frames/s: on/off time {r['optics_ratio']:.2f}x"
+            )
+            if r["stereo"] is not None:
+                st = r["stereo"]
+                line += (
+                    f"; stereo {st['frames_per_s']:.1f} frames/s (render {st['render_ms']:.0f} ms + match "
+                    f"{st['match_ms']:.0f} ms per batch)"
+                )
+            print(line, flush=True)
+            results.append(r)
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(results[0] if len(results) == 1 else results, indent=2) + "\n")
+        print(f"wrote {path}")
+    return 0
+
+
 def _bench_sim_one(args: argparse.Namespace, n: int) -> dict:
     from cuprl import bench
 
@@ -364,6 +401,35 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", help="write the result(s) to this JSON file")
     sim.add_argument("--markdown", help="add/replace the result rows in this Markdown file's table")
     sim.set_defaults(func=cmd_bench_sim)
+
+    rend = bench_sub.add_parser(
+        "render",
+        help="frames/s of the camera with and without surface optics (and stereo depth)",
+        description="Frames per second of the camera alone at the first observations of N training "
+        "episodes: without the water-surface optics (rays straight through z = 0), with them (Fresnel, "
+        "Snell's window), and their time ratio; with --stereo also stereo depth estimation (rendering the "
+        "4x pair plus OpenCV StereoSGBM), split into render and match time.",
+    )
+    rend.add_argument(
+        "--num-envs", type=_positive_int, nargs="+", default=[64], help="N, one or more (default 64)"
+    )
+    rend.add_argument(
+        "--frames", type=_positive_int, default=10, help="timed renders of N views (default 10)"
+    )
+    rend.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
+    rend.add_argument("--device", default="auto", help="cpu, cuda or auto (default: auto)")
+    rend.add_argument(
+        "--compile",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="render under torch.compile (default: --no-compile)",
+    )
+    rend.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
+    rend.add_argument("--stereo", action="store_true", help="also time stereo depth (needs OpenCV)")
+    rend.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    rend.add_argument("--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)")
+    rend.add_argument("--json", help="write the result(s) to this JSON file")
+    rend.set_defaults(func=cmd_bench_render)
 
     demo = sub.add_parser(
         "demo",

@@ -30,7 +30,9 @@ scenario episodes, on arrival. In training episodes the goal respawns on arrival
 ``world`` (name or path), ``device`` ("cpu"/"cuda"/"auto"), ``render_mode`` (None/"rgb_array"),
 ``config`` (a full :class:`~cuprl.sim.simulator.SimConfig`), and shortcuts that override it:
 ``dynamics``, ``scenario``, ``pose``, ``reward``, ``frame_stack``, ``max_episode_steps``, ``image_size``,
-``compile``, ``water``.
+``compile``, ``water``, ``randomize`` (True: per-episode appearance randomization and camera noise at
+their default ranges, SPEC §5.3), ``depth_source`` ("render", or "stereo": depth estimated from a
+rendered stereo pair, SPEC §5.4).
 """
 
 from __future__ import annotations
@@ -50,7 +52,18 @@ from cuprl.errors import ActionError, ConfigError
 from cuprl.sim.simulator import SimConfig, SimState, Simulator, StepResult
 from cuprl.sim.task import EVENT_NAMES, pose_bounds
 
-_SHORTCUTS = ("dynamics", "scenario", "pose", "reward", "max_episode_steps", "image_size", "compile", "water")
+_SHORTCUTS = (
+    "dynamics",
+    "scenario",
+    "pose",
+    "reward",
+    "max_episode_steps",
+    "image_size",
+    "compile",
+    "water",
+    "randomize",
+    "depth_source",
+)
 
 
 def resolve_device(device: str | torch.device) -> torch.device:
@@ -85,7 +98,7 @@ def build_config(config: SimConfig | None = None, world: str | None = None, **sh
     task_changes = {k: shortcuts[k] for k in ("scenario", "pose", "reward") if k in shortcuts}
     if task_changes:
         cfg = dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, **task_changes))
-    for key in ("max_episode_steps", "compile"):
+    for key in ("max_episode_steps", "compile", "depth_source"):
         if key in shortcuts:
             cfg = dataclasses.replace(cfg, **{key: shortcuts[key]})
     cam_changes: dict[str, Any] = {}
@@ -95,6 +108,11 @@ def build_config(config: SimConfig | None = None, world: str | None = None, **sh
         cam_changes["water"] = shortcuts["water"]
     if cam_changes:
         cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, **cam_changes))
+    if "randomize" in shortcuts:  # all of SPEC §5.3 at its default ranges, or none of it
+        on = bool(shortcuts["randomize"])
+        cfg = dataclasses.replace(
+            cfg, randomization=dataclasses.replace(cfg.randomization, enabled=on, camera_noise=on)
+        )
     return cfg
 
 

@@ -19,13 +19,17 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
-from cuprl.config import check_positive
+from cuprl.config import check_choice, check_positive
 from cuprl.errors import ActionError, ConfigError
 from cuprl.sim import dynamics, rng, task
-from cuprl.sim.camera import Camera, CameraConfig, Frames
+from cuprl.sim.camera import Camera, CameraConfig, Frames, encode_depth
 from cuprl.sim.dynamics import BodyState, DynamicsConfig
+from cuprl.sim.randomization import Appearance, RandomizationConfig, add_camera_noise, sample_appearance
+from cuprl.sim.stereo import StereoConfig, StereoDepth
 from cuprl.sim.task import TaskConfig
 from cuprl.sim.world import World, load_world
+
+DEPTH_SOURCES = ("render", "stereo")
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,12 @@ class SimConfig:
         dynamics: vehicle model and parameters.
         camera: RGB-D camera and optics.
         task: reward, termination and sampling.
+        randomization: per-episode appearance and per-step camera noise (SPEC §5.3; off by default
+            and in the paper presets).
+        depth_source: where the depth observation comes from: ``"render"`` (the camera's exact
+            depth) or ``"stereo"`` (estimated from a rendered stereo pair with OpenCV StereoSGBM, SPEC
+            §5.4; needs ``pip install 'cuprl[stereo]'``; much slower).
+        stereo: the stereo pair and matcher, used when ``depth_source == "stereo"``.
         compile: render under ``torch.compile`` (several times faster in steady state; tens of seconds
             to build per batch size; off for tests and short runs).
     """
@@ -50,16 +60,32 @@ class SimConfig:
     dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    depth_source: str = "render"
+    stereo: StereoConfig = field(default_factory=StereoConfig)
     compile: bool = False
 
     def __post_init__(self) -> None:
-        for name, kind in (("dynamics", DynamicsConfig), ("camera", CameraConfig), ("task", TaskConfig)):
+        nested = (
+            ("dynamics", DynamicsConfig),
+            ("camera", CameraConfig),
+            ("task", TaskConfig),
+            ("randomization", RandomizationConfig),
+            ("stereo", StereoConfig),
+        )
+        for name, kind in nested:
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(
                     f"SimConfig.{name} must be a table of {kind.__name__} fields, got {getattr(self, name)!r}"
                 )
         if not isinstance(self.world, str):
             raise ConfigError(f"SimConfig.world must be a world name or path string, got {self.world!r}")
+        check_choice("SimConfig.depth_source", self.depth_source, DEPTH_SOURCES)
+        if self.depth_source == "stereo" and not self.camera.render_depth:
+            raise ConfigError(
+                "SimConfig.depth_source='stereo' with camera.render_depth=False: the depth observation is "
+                "off; turn render_depth on or use depth_source='render'"
+            )
         check_positive("ctrl_dt_s", self.ctrl_dt_s)
         if not isinstance(self.max_episode_steps, int) or self.max_episode_steps < 1:
             raise ConfigError(f"max_episode_steps={self.max_episode_steps!r} must be an integer >= 1")
@@ -78,6 +104,8 @@ class SimState:
         episode: (N,) int64 episodes started by this env since its seed was set.
         goals: (N,) int64 goals spawned in the current episode (1 after a reset).
         seed: (N,) int64 the env's seed.
+        appearance: the episode's water, sun and material looks (the configured ones unless
+            randomized).
     """
 
     body: BodyState
@@ -87,6 +115,7 @@ class SimState:
     episode: Tensor
     goals: Tensor
     seed: Tensor
+    appearance: Appearance
 
     @property
     def num_envs(self) -> int:
@@ -97,7 +126,7 @@ class SimState:
         out = {}
         for f in dataclasses.fields(self):
             mine, theirs = getattr(self, f.name), getattr(other, f.name)
-            if isinstance(mine, BodyState):
+            if isinstance(mine, (BodyState, Appearance)):
                 out[f.name] = mine.where(mask, theirs)
             else:
                 out[f.name] = torch.where(mask.reshape(mask.shape + (1,) * (mine.dim() - 1)), theirs, mine)
@@ -149,7 +178,13 @@ class Simulator:
                 f"world '{self.world.name}' has no scenario '{cfg.task.scenario}'; "
                 f"it has: {', '.join(sorted(self.world.scenarios)) or 'none'}"
             )
-        self.camera = Camera.for_world(self.world, cfg.camera, self.device, compile=cfg.compile)
+        stereo = cfg.depth_source == "stereo"
+        # With stereo depth the camera renders RGB only; the depth comes from the stereo pair.
+        cam_cfg = dataclasses.replace(cfg.camera, render_depth=False) if stereo else cfg.camera
+        self.camera = Camera.for_world(self.world, cam_cfg, self.device, compile=cfg.compile)
+        self.stereo = (
+            StereoDepth(self.world, cfg.camera, cfg.stereo, self.device, cfg.compile) if stereo else None
+        )
         self.geometry = self.camera.geometry
         # Physics stays eager: its 20 unrolled substeps take minutes to compile for a few ms of work.
         self._physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
@@ -175,6 +210,7 @@ class Simulator:
             episode=zeros_i - 1,  # the reset below starts episode 0
             goals=zeros_i,
             seed=seeds,
+            appearance=self.camera.fixed_appearance(n),
         )
         state = self._reset_rows(blank, torch.ones(n, dtype=torch.bool, device=self.device))
         return state, self._observe(state, torch.ones(n, dtype=torch.bool, device=self.device))
@@ -239,6 +275,7 @@ class Simulator:
             episode=state.episode,
             goals=state.goals,
             seed=state.seed,
+            appearance=state.appearance,
         )
         respawn = arrived & ~terminated
         # Resampling is skipped when no row needs it (the common case); the check costs one sync.
@@ -273,7 +310,7 @@ class Simulator:
 
     def _observe(self, state: SimState, reset: Tensor) -> StepResult:
         body = state.body
-        frames = self.camera.render(body.pos, body.yaw, state.goal)
+        frames = self._sense(state)
         n = state.num_envs
         zeros = torch.zeros(n, device=self.device)
         false = torch.zeros(n, dtype=torch.bool, device=self.device)
@@ -288,6 +325,24 @@ class Simulator:
             clearance=self.geometry.sdf(body.pos),
             reset=reset,
         )
+
+    def _sense(self, state: SimState) -> Frames:
+        """The camera's frames of every row, with sensor noise when it is on."""
+        body = state.body
+        frames = self.camera.render(body.pos, body.yaw, state.goal, appearance=state.appearance)
+        if self.stereo is not None:
+            depth_m, valid = self.stereo.estimate(body.pos, body.yaw, state.goal, appearance=state.appearance)
+            depth = encode_depth(depth_m, valid, self.cfg.camera.depth_max_m)
+            frames = Frames(rgb=frames.rgb, depth=depth, depth_m=depth_m)
+        noise = self.cfg.randomization
+        if not noise.camera_noise:
+            return frames
+        key = rng.derive_key(state.seed, state.episode, rng.CAMERA_NOISE, state.steps)
+        depth_max = self.cfg.camera.depth_max_m
+        valid = frames.depth_m < depth_max  # the camera stores invalid pixels as exactly depth_max_m
+        rgb, depth_m = add_camera_noise(noise, frames.rgb, frames.depth_m, valid, key, depth_max)
+        depth = encode_depth(depth_m, valid, depth_max) if depth_m.numel() else frames.depth
+        return Frames(rgb=rgb, depth=depth, depth_m=depth_m)
 
     def _reset_rows(self, state: SimState, mask: Tensor) -> SimState:
         """The state with a fresh episode in the rows of ``mask``."""
@@ -323,6 +378,13 @@ class Simulator:
             )
             wind, current = dynamics.stationary_disturbances(self.cfg.dynamics.hydrone, noise)
             body = dataclasses.replace(body, wind=wind, current=current)
+        looks = sample_appearance(
+            self.cfg.randomization,
+            self.camera.water,
+            self.cfg.camera.lighting,
+            self.camera.num_materials,
+            rng.derive_key(seed, episode, rng.RANDOMIZATION),
+        )
         fresh = SimState(
             body=body,
             goal=goal,
@@ -331,6 +393,7 @@ class Simulator:
             episode=episode,
             goals=torch.ones_like(state.goals),
             seed=seed,
+            appearance=looks,
         )
         return state.where(mask, fresh)
 
