@@ -1,0 +1,240 @@
+"""Agent settings and the algorithm registry (SPEC §7): one SAC core, six configurations.
+
+=============== ============ ====================== =========== =========================
+algorithm        policy input contrastive pair       replay      crop (default)
+=============== ============ ====================== =========== =========================
+``cuprl``        RGB stack    RGB / depth, same step prioritized none (paper: unmodified)
+``depth-cuprl``  depth stack  depth / depth, 2 crops prioritized 100 → 84 (CURL)
+``curl-depth``   depth stack  depth / depth, 2 crops uniform     100 → 84 (CURL)
+``curl``         RGB stack    RGB / RGB, 2 crops     uniform     100 → 84 (CURL)
+``sac-cnn-prio`` depth stack  none                   prioritized none
+``sac``          state        none                   uniform     (no images)
+=============== ============ ====================== =========== =========================
+
+``sac`` is the state baseline *(ours, after Grando et al.)*: pose + a 20-beam range-sensor vector,
+no images, uniform replay.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from dataclasses import dataclass
+from typing import Any
+
+from cuprl.config import check_choice, check_positive
+from cuprl.errors import ConfigError
+
+POLICY_INPUTS = ("rgb", "depth", "state")
+CONTRASTIVE_PAIRS = ("none", "rgb-depth", "depth-depth", "rgb-rgb")
+KEY_ENCODERS = ("replicated", "separate")
+NEXT_ACTION_FEATURES = ("target", "online")
+
+#: name → (policy_input, contrastive, prioritized, default crop_size at image_size 100)
+ALGORITHMS: dict[str, dict[str, Any]] = {
+    "cuprl": {"policy_input": "rgb", "contrastive": "rgb-depth", "prioritized": True, "crop_size": None},
+    "depth-cuprl": {
+        "policy_input": "depth",
+        "contrastive": "depth-depth",
+        "prioritized": True,
+        "crop_size": 84,
+    },
+    "curl-depth": {
+        "policy_input": "depth",
+        "contrastive": "depth-depth",
+        "prioritized": False,
+        "crop_size": 84,
+    },
+    "curl": {"policy_input": "rgb", "contrastive": "rgb-rgb", "prioritized": False, "crop_size": 84},
+    "sac-cnn-prio": {"policy_input": "depth", "contrastive": "none", "prioritized": True, "crop_size": None},
+    "sac": {"policy_input": "state", "contrastive": "none", "prioritized": False, "crop_size": None},
+}
+_IDENTITY = ("policy_input", "contrastive", "prioritized")  # what makes an algorithm that algorithm
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """One SAC agent's settings. Build with :func:`algorithm_config`; defaults are ``cuprl``'s.
+
+    Attributes:
+        algo: a registered name (see the module table) or ``"custom"`` (any consistent combination).
+        policy_input: what actor and critics see: ``rgb`` (3k-channel stack), ``depth`` (k channels) or
+            ``state`` (pose + range beams).
+        contrastive: the contrastive pair (query / key), ``none`` for no contrastive loss (paper eq. 2).
+        prioritized: proportional prioritized replay; the replay buffer must be built to match
+            (``ReplayConfig(prioritized=cfg.prioritized)``).
+        key_encoder: for ``rgb-depth`` only. ``replicated`` *(ref code, faithful default)*: the depth
+            stack, each frame repeated 3×, goes through the RGB-shaped momentum (target) encoder.
+            ``separate`` *(ours)*: a depth encoder of its own whose Polyak copy gives the keys; it is
+            trained by the mirrored term (depth query vs. the detached RGB features).
+        next_action_features: the conv features the actor's next action a' ~ π(·|s') is computed from
+            in the critic target. ``target`` *(ours, the default)*: the target encoder's trunk output on
+            s', already computed for Q̄(s', a'): saves one encoder forward per update. ``online``
+            *(CURL)*: one more online-encoder forward on s'.
+        discount: γ *(ref code: 0.99)*. init_temperature: initial α *(ref code: 0.1)*.
+        alpha_lr, alpha_beta1: temperature Adam lr and β1 *(ref code: 1e-4, 0.5)*.
+        actor_lr, actor_beta1, critic_lr, critic_beta1, encoder_lr: Adam settings *(ref code: 1e-3,
+            0.9, 1e-3, 0.9, 1e-3)*; the encoder (and W) have their own optimizer.
+        actor_update_every: actor and α step every this many updates *(ref code: 2)*.
+        target_update_every: Polyak target update every this many updates *(ref code: 2)*.
+        critic_tau, encoder_tau: Polyak rates of the Q heads and of the encoder *(ref code: 0.01, 0.05)*.
+        batch_size: transitions per update *(ref code: 170)*.
+        hidden_dim: width of the actor trunk and of each Q function's two hidden layers *(ref code: 1024)*.
+        feature_dim: encoder output size *(paper / CURL: 50)*.
+        num_conv_layers, num_filters: the conv trunk *(paper / CURL: 4, 32)*.
+        image_size: side in px of the env's frames *(paper: 100)*.
+        frame_stack: frames per stack, k *(paper: 3)*.
+        crop_size: side in px of the random crop the encoder sees in training (centre crop when
+            acting), None for no crop. Required (< image_size) for same-modality pairs, whose two views
+            are two random crops of the same stack *(CURL: 100 → 84)*; with ``rgb-depth`` the query and
+            key share the crop window, so the pair stays pixel-aligned.
+        log_std_min, log_std_max: the actor's log σ bounds *(CURL: −10, 2)*.
+        contrastive_weight: weight of the contrastive loss in the summed encoder loss *(CURL: 1)*.
+        range_beams: length of the range-sensor vector of the ``state`` input *(ref code: 20)*; 0 gives a
+            pose-only state.
+        channels_last: convolutions in ``channels_last`` memory format *(ours, SPEC §10)*.
+    """
+
+    algo: str = "cuprl"
+    policy_input: str = "rgb"
+    contrastive: str = "rgb-depth"
+    prioritized: bool = True
+    key_encoder: str = "replicated"
+    next_action_features: str = "target"
+    discount: float = 0.99
+    init_temperature: float = 0.1
+    alpha_lr: float = 1e-4
+    alpha_beta1: float = 0.5
+    actor_lr: float = 1e-3
+    actor_beta1: float = 0.9
+    critic_lr: float = 1e-3
+    critic_beta1: float = 0.9
+    encoder_lr: float = 1e-3
+    actor_update_every: int = 2
+    target_update_every: int = 2
+    critic_tau: float = 0.01
+    encoder_tau: float = 0.05
+    batch_size: int = 170
+    hidden_dim: int = 1024
+    feature_dim: int = 50
+    num_conv_layers: int = 4
+    num_filters: int = 32
+    image_size: int = 100
+    frame_stack: int = 3
+    crop_size: int | None = None
+    log_std_min: float = -10.0
+    log_std_max: float = 2.0
+    contrastive_weight: float = 1.0
+    range_beams: int = 20
+    channels_last: bool = True
+
+    def __post_init__(self) -> None:
+        check_choice("AgentConfig.algo", self.algo, (*ALGORITHMS, "custom"))
+        check_choice("AgentConfig.policy_input", self.policy_input, POLICY_INPUTS)
+        check_choice("AgentConfig.contrastive", self.contrastive, CONTRASTIVE_PAIRS)
+        check_choice("AgentConfig.key_encoder", self.key_encoder, KEY_ENCODERS)
+        check_choice("AgentConfig.next_action_features", self.next_action_features, NEXT_ACTION_FEATURES)
+        for name in ("prioritized", "channels_last"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"AgentConfig.{name}={getattr(self, name)!r} must be true or false")
+        ints = ("actor_update_every", "target_update_every", "batch_size", "hidden_dim", "feature_dim")
+        ints += ("num_conv_layers", "num_filters", "image_size", "frame_stack")
+        for name in ints:
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ConfigError(f"AgentConfig.{name}={value!r} must be an integer >= 1")
+        if (
+            not isinstance(self.range_beams, int)
+            or isinstance(self.range_beams, bool)
+            or self.range_beams < 0
+        ):
+            raise ConfigError(f"AgentConfig.range_beams={self.range_beams!r} must be an integer >= 0")
+        for name in ("init_temperature", "alpha_lr", "actor_lr", "critic_lr", "encoder_lr"):
+            check_positive(f"AgentConfig.{name}", getattr(self, name))
+        for name in ("discount", "alpha_beta1", "actor_beta1", "critic_beta1", "critic_tau", "encoder_tau"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not 0 <= value <= 1:
+                raise ConfigError(f"AgentConfig.{name}={value!r} must be a number in [0, 1]")
+        if not self.log_std_min < self.log_std_max:
+            raise ConfigError(
+                f"AgentConfig.log_std_min={self.log_std_min} must be below log_std_max={self.log_std_max}"
+            )
+        if not isinstance(self.contrastive_weight, (int, float)) or not self.contrastive_weight >= 0:
+            raise ConfigError(f"AgentConfig.contrastive_weight={self.contrastive_weight!r} must be >= 0")
+        self._check_consistency()
+
+    def _check_consistency(self) -> None:
+        if self.algo != "custom":
+            row = ALGORITHMS[self.algo]
+            clash = [
+                f"{k}={getattr(self, k)!r} (the algorithm's: {row[k]!r})"
+                for k in _IDENTITY
+                if getattr(self, k) != row[k]
+            ]
+            if clash:
+                raise ConfigError(
+                    f"AgentConfig: algo={self.algo!r} conflicts with {', '.join(clash)}; use the "
+                    "algorithm's values or algo='custom' for a new combination"
+                )
+        needs = {"rgb-depth": "rgb", "rgb-rgb": "rgb", "depth-depth": "depth"}
+        if self.contrastive != "none" and needs[self.contrastive] != self.policy_input:
+            raise ConfigError(
+                f"AgentConfig: contrastive={self.contrastive!r} needs policy_input="
+                f"{needs[self.contrastive]!r}, got {self.policy_input!r}"
+            )
+        if self.key_encoder == "separate" and self.contrastive != "rgb-depth":
+            raise ConfigError(
+                f"AgentConfig: key_encoder='separate' applies to the rgb-depth pair only (contrastive="
+                f"{self.contrastive!r}); use key_encoder='replicated'"
+            )
+        if self.crop_size is not None:
+            if self.policy_input == "state":
+                raise ConfigError(
+                    "AgentConfig: crop_size applies to image inputs; set it to None for 'state'"
+                )
+            if not isinstance(self.crop_size, int) or isinstance(self.crop_size, bool) or self.crop_size < 1:
+                raise ConfigError(f"AgentConfig.crop_size={self.crop_size!r} must be an integer >= 1 or None")
+            if self.crop_size > self.image_size:
+                raise ConfigError(
+                    f"AgentConfig.crop_size={self.crop_size} exceeds image_size={self.image_size}"
+                )
+        if self.contrastive in ("rgb-rgb", "depth-depth"):
+            if self.crop_size is None or self.crop_size >= self.image_size:
+                raise ConfigError(
+                    f"AgentConfig: contrastive={self.contrastive!r} contrasts two random crops of one stack: "
+                    f"set crop_size below image_size={self.image_size} (CURL: 84 of 100), got "
+                    f"{self.crop_size!r}"
+                )
+
+    @property
+    def encoder_px(self) -> int:
+        """Side in px of what the encoder sees: the crop if any, else the frame."""
+        return self.crop_size if self.crop_size is not None else self.image_size
+
+    @property
+    def in_channels(self) -> int:
+        """Channels of the policy input stack (3k for RGB, k for depth; 0 for state)."""
+        return {"rgb": 3 * self.frame_stack, "depth": self.frame_stack, "state": 0}[self.policy_input]
+
+
+def algorithm_config(name: str, **overrides: Any) -> AgentConfig:
+    """The :class:`AgentConfig` of a registered algorithm, with ``overrides`` applied.
+
+    Raises:
+        ConfigError: an unknown algorithm (listing the registered ones), an unknown key (listing the valid
+            ones), or an override that conflicts with the algorithm (e.g. ``policy_input`` for ``cuprl``).
+    """
+    if name not in ALGORITHMS:
+        close = difflib.get_close_matches(str(name), ALGORITHMS, n=1)
+        hint = f" Did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(f"unknown algorithm {name!r}.{hint} Valid algorithms: {', '.join(ALGORITHMS)}")
+    fields = {f.name for f in dataclasses.fields(AgentConfig)} - {"algo"}
+    for key in overrides:
+        if key not in fields:
+            close = difflib.get_close_matches(key, fields, n=1)
+            hint = f" Did you mean '{close[0]}'?" if close else ""
+            raise ConfigError(
+                f"algorithm_config({name!r}): unknown key '{key}'.{hint} "
+                f"Valid keys: {', '.join(sorted(fields))}"
+            )
+    return AgentConfig(algo=name, **{**ALGORITHMS[name], **overrides})
