@@ -307,3 +307,41 @@ def test_cuda_render_matches_cpu_render():
     rgb_close = (gpu.rgb.cpu().int() - cpu.rgb.int()).abs() <= 2
     assert depth_close.float().mean() > 0.995
     assert rgb_close.float().mean() > 0.995
+
+
+# ---------------------------------------------------------------------- surface optics on the crossing pixels
+@pytest.mark.parametrize("name", ["pool4", "maze"])
+@pytest.mark.parametrize("depth_sees_surface", [False, True])
+def test_gathered_surface_optics_render_the_dense_reference_images(name, depth_sees_surface):
+    # The renderer re-shades only the pixels whose ray meets the surface; Camera._render_dense computes
+    # the reflected and refracted paths of every pixel and must give the same images.
+    from cuprl.sim import rng
+    from cuprl.sim.camera import _LOOKS
+    from cuprl.sim.randomization import RandomizationConfig, sample_appearance
+
+    cfg = dataclasses.replace(SMALL, depth_sees_surface=depth_sees_surface, chunk_envs=16)
+    cam = Camera.for_world(load_world(name), cfg)
+    pos, yaw, pitch = random_free_poses(name, 40, seed=4)
+    pitch[2::8], pitch[3::8] = math.pi / 2, -math.pi / 2  # straight up and down, some of them at z = 0
+    pos[4::8, 2] = -0.6  # under water
+    goal = pos + torch.tensor([1.0, 0.3, -0.2])
+    looks = sample_appearance(
+        RandomizationConfig(enabled=True),
+        cam.water,
+        cfg.lighting,
+        cam.num_materials,
+        rng.derive_key(torch.arange(40), 0, rng.RANDOMIZATION),
+    )
+    frames = cam.render(pos, yaw, goal, pitch, looks)
+    dense = [
+        cam._render_dense(*part)
+        for part in zip(*(x.split(16) for x in (pos, yaw, pitch, goal, *(getattr(looks, k) for k in _LOOKS))))
+    ]
+    rgb, depth, depth_m = (torch.cat(images) for images in zip(*dense))
+    assert torch.equal(frames.depth, depth) and torch.equal(frames.depth_m, depth_m)
+    diff = (frames.rgb.int() - rgb.int()).abs()
+    assert diff.max() <= 1 and (diff > 0).float().mean() < 1e-3
+    # The poses exercise both kinds of pixel: those the surface optics change and those they leave.
+    straight = Camera.for_world(load_world(name), dataclasses.replace(cfg, surface_optics=False))
+    changed = (straight.render(pos, yaw, goal, pitch, looks).rgb != frames.rgb).any(1).float().mean()
+    assert 0.1 < changed < 0.9

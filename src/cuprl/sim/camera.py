@@ -101,7 +101,7 @@ def rotate_rays(
     """Rotate body-frame rays by pitch (about body y; positive looks up), then yaw (about z).
 
     Args:
-        rays: 3 x (M,) body-frame components.
+        rays: 3 x (M,) body-frame components shared by the N views, or 3 x (N, M) one set per view.
         yaw, pitch: (N,) rad.
 
     Returns:
@@ -109,7 +109,7 @@ def rotate_rays(
     """
     cp, sp = torch.cos(pitch)[:, None], torch.sin(pitch)[:, None]
     cy, sy = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
-    x, y, z = rays[0][None], rays[1][None], rays[2][None]
+    x, y, z = (r if r.dim() == 2 else r[None] for r in rays)
     x1 = x * cp - z * sp  # pitch up tilts the forward axis towards +z
     z1 = x * sp + z * cp
     return x1 * cy - y * sy, x1 * sy + y * cy, z1
@@ -147,12 +147,19 @@ class Camera:
     Stages (each a pure tensor function, compiled separately when ``compile`` is set):
 
     1. ``trace``: the nearest hit of every primary ray.
-    2. ``bounce`` (surface optics and RGB on): for rays that meet the water surface z = 0 before their
-       hit, the nearest hit of the reflected ray (traced from the camera mirrored in z = 0, so it shares
-       one origin per env) and of the refracted ray (from the crossing point).
-    3. ``surfaces``: normal, texture point and material of the one or two hits that each pixel sees.
-    4. ``image``: depth from the primary ray; radiance per path, Fresnel-weighted, each attenuated over
-       its own water length (SPEC §5).
+    2. ``surfaces``: normal, texture point and material of every primary hit.
+    3. ``image``: depth from the primary ray; radiance of the primary hit, attenuated over the water
+       along the straight ray. This is the whole picture without surface optics, and for every pixel
+       whose ray stays in its medium with them.
+    4. With surface optics and RGB on, the pixels whose ray meets the water surface z = 0 before its hit
+       (typically 30-50% of them) are gathered into a flat list of one-pixel views and re-shaded there:
+       ``bounce`` traces their reflected ray (from the camera mirrored in z = 0, so it shares one origin
+       per env) and refracted ray (from the crossing point); ``surfaces`` frames both hits; ``colors``
+       mixes their radiance by Fresnel reflectance, each attenuated over its own water length (SPEC §5),
+       and the result overwrites those pixels. These stages are compiled for any number of pixels.
+
+    :meth:`_render_dense` runs the same stages with every pixel as a crossing candidate: the plain
+    reference that the gathered rendering must reproduce.
 
     Args:
         geometry: the world's geometry.
@@ -188,8 +195,14 @@ class Camera:
         self._origins = compile_(geometry.local_origins)
         self._trace = compile_(self._trace_impl)
         self._surfaces = compile_(self._surfaces_impl)
-        self._bounce = compile_(self._bounce_impl)
         self._image = compile_(self._image_impl)
+        self._bounce = compile_(self._bounce_impl)  # every pixel's bounces: the dense reference only
+        # The number of crossing pixels changes with every render; the renderer marks it dynamic (and
+        # only it: ``dynamic=True`` would also turn the scene's constants into inputs, 2x slower).
+        compile_any = torch.compile if compile else (lambda fn: fn)
+        self._bounce_at = compile_any(self._bounce_at_impl)
+        self._surfaces_at = compile_any(self._surfaces_at_impl)
+        self._paint_at = compile_any(self._paint_at_impl)
 
     @classmethod
     def for_world(
@@ -259,11 +272,34 @@ class Camera:
     ) -> tuple[Tensor, ...]:
         origins = self._origins(_split(pos))  # (P, 3, N, 1)
         rays = self._trace(pos, yaw, pitch, goal, origins)
+        surfaces = self._surfaces(pos, yaw, pitch, rays) if self.cfg.render_rgb else None
+        rgb, depth, depth_m, crosses = self._image(pos, yaw, pitch, rays, surfaces, *looks)
+        if self._bounces:
+            pixels = crosses.flatten().nonzero().squeeze(1)  # (K,) flat indices into (N, M)
+            # Nothing to re-shade (a view from above the water, looking up) is common; it also keeps
+            # the compiled stages from building a variant for zero pixels.
+            if pixels.numel() > 0:
+                torch._dynamo.maybe_mark_dynamic(pixels, 0)  # one build for every count (K >= 2)
+                mirrored = self._origins(_split(pos * torch.tensor([1.0, 1.0, -1.0], device=pos.device)))
+                paths = self._bounce_at(pixels, pos, yaw, pitch, goal, rays, mirrored)
+                surfaces = self._surfaces_at(pixels, pos, yaw, pitch, paths)
+                self._paint_at(rgb, pixels, pos, yaw, pitch, paths, surfaces, *looks)
+        return rgb, depth, depth_m
+
+    def _render_dense(
+        self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor, *looks
+    ) -> tuple[Tensor, ...]:
+        """:meth:`_render_chunk` with the surface optics computed for every pixel (the plain reference).
+
+        The reflected and refracted rays of the pixels that do not cross the surface are placeholders
+        that the shading weighs out. For tests and benchmarks.
+        """
+        rays = self._trace(pos, yaw, pitch, goal, self._origins(_split(pos)))
         if self._bounces:
             mirrored = self._origins(_split(pos * torch.tensor([1.0, 1.0, -1.0], device=pos.device)))
             rays = torch.cat([rays, self._bounce(pos, yaw, pitch, goal, rays, mirrored)])
         surfaces = self._surfaces(pos, yaw, pitch, rays) if self.cfg.render_rgb else None
-        return self._image(pos, yaw, pitch, rays, surfaces, *looks)
+        return self._image(pos, yaw, pitch, rays, surfaces, *looks)[:3]
 
     # ------------------------------------------------------------------ stages
     def _cast(self, o, d, goal: Tensor, origins: Tensor | None, t_min) -> tuple[Tensor, Tensor]:
@@ -285,15 +321,28 @@ class Camera:
         return torch.stack(self._cast(_split(pos), d, goal, origins, EPS_T))
 
     def _bounce_impl(
-        self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor, rays: Tensor, mirrored_origins: Tensor
+        self,
+        pos: Tensor,
+        yaw: Tensor,
+        pitch: Tensor,
+        goal: Tensor,
+        rays: Tensor,
+        mirrored_origins: Tensor,
+        body=None,
     ) -> Tensor:
         """Hits of the reflected and refracted rays at the surface, packed as (4, N, M).
+
+        Args:
+            pos, yaw, pitch, goal: the views, as in :meth:`render`.
+            rays: (2, N, M) primary hits (:meth:`_trace_impl`).
+            mirrored_origins: (P, 3, N, 1) the mirrored cameras in every primitive's frame.
+            body: 3 x (N, M) body-frame rays, one set per view; the camera's pixels if None.
 
         Rows: reflected (t, surface), t counted from the camera, so it is the whole path length;
         refracted (t, surface), t counted from the crossing point. Rows of pixels whose ray stays in its
         medium are placeholders that the image stage ignores.
         """
-        d = rotate_rays(self._rays, yaw, pitch)
+        d = rotate_rays(self._rays if body is None else body, yaw, pitch)
         o = _split(pos)
         path = _SurfacePaths(o, d, rays[0])
         # The reflection of a ray is the straight line from the camera's mirror image through the
@@ -304,15 +353,19 @@ class Camera:
         refracted = self._cast(path.point, path.d_t, goal, None, EPS_T)
         return torch.stack([*reflected, *refracted])
 
-    def _surfaces_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, rays: Tensor) -> Tensor:
+    def _surfaces_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, rays: Tensor, body=None) -> Tensor:
         """Normal, texture-space point and material row of the hits each pixel sees.
+
+        Args:
+            rays: (2, N, M) primary hits, or (6, N, M) with the bounced ones (:meth:`_bounce_impl`).
+            body: 3 x (N, M) body-frame rays, one set per view; the camera's pixels if None.
 
         Returns:
             (7, N, M) for the primary hit alone, or (14, N, M) with surface optics: the transmitted path
             (the primary hit where the ray stays in its medium, else the refracted hit), then the
             reflected path.
         """
-        d = rotate_rays(self._rays, yaw, pitch)
+        d = rotate_rays(self._rays if body is None else body, yaw, pitch)
         o = _split(pos)
         if rays.shape[0] == 2:
             return torch.stack(self._surface(o, d, rays[0], rays[1]))
@@ -338,17 +391,28 @@ class Camera:
         rays: Tensor,
         surfaces: Tensor | None,
         *looks: Tensor,
-    ) -> tuple[Tensor, Tensor, Tensor]:
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor | None]:
+        """Depth and RGB images, and which pixels cross the water surface.
+
+        Args:
+            rays: (2, N, M) primary hits, or (6, N, M) with the bounced ones.
+            surfaces: (7 or 14, N, M) from :meth:`_surfaces_impl`; None without RGB.
+            looks: the :class:`Appearance` fields, in :data:`_LOOKS` order.
+
+        Returns:
+            (rgb, depth, depth_m, crosses): :class:`Frames` fields, and (N, M) bool, the pixels whose
+            primary ray meets the surface before its hit (None without surface optics or RGB).
+        """
         cfg = self.cfg
         n, h, w = pos.shape[0], cfg.height_px, cfg.width_px
         d = rotate_rays(self._rays, yaw, pitch)
         o = _split(pos)
         t, surface = rays[0], rays[1]
+        s, crosses = optics.surface_crossing(o[2], d[2], t)
 
         if cfg.render_depth:
             visible = surface != float(SKY)
             if cfg.depth_sees_surface:  # the Gazebo behaviour: the water plane is a depth surface
-                s, crosses = optics.surface_crossing(o[2], d[2], t)
                 t = torch.where(crosses, s, t)
                 visible = visible | crosses
             axis = rotate_rays(self._axis, yaw, pitch)  # 3 x (N, 1)
@@ -365,7 +429,63 @@ class Camera:
             rgb = torch.stack([to_srgb_u8(c) for c in radiance], 1).reshape(n, 3, h, w)
         else:
             rgb = torch.empty(n, 0, 0, 0, dtype=torch.uint8, device=pos.device)
-        return rgb, depth, depth_m
+        return rgb, depth, depth_m, (crosses if self._bounces else None)
+
+    # ------------------------------------------------------------------ the crossing pixels
+    # Each stage takes ``pixels`` (K,) int64, flat indices into the (N, M) images, and the per-view
+    # inputs of the whole chunk; it gathers one one-pixel view per crossing pixel (shapes (K, 1)) and
+    # runs the dense stage's code on them.
+    def _pixel_views(self, pixels: Tensor, *per_view: Tensor) -> tuple:
+        """(env, pix, body, *gathered): (K,) view and pixel indices, 3 x (K, 1) body rays, and each
+        ``per_view`` tensor's rows for the K pixels."""
+        m = self._rays[0].shape[0]
+        env, pix = pixels // m, pixels % m
+        body = tuple(r[pix, None] for r in self._rays)
+        return (env, pix, body, *(x[env] for x in per_view))
+
+    def _bounce_at_impl(
+        self,
+        pixels: Tensor,
+        pos: Tensor,
+        yaw: Tensor,
+        pitch: Tensor,
+        goal: Tensor,
+        rays: Tensor,
+        mirrored_origins: Tensor,
+    ) -> Tensor:
+        """Primary, reflected and refracted hits of the K pixels, packed as (6, K, 1) (:meth:`_bounce_impl`).
+
+        ``rays`` is the chunk's (2, N, M) primary trace; ``mirrored_origins`` (P, 3, N, 1).
+        """
+        env, pix, body, pos, yaw, pitch, goal = self._pixel_views(pixels, pos, yaw, pitch, goal)
+        primary = rays[:, env, pix, None]
+        bounced = self._bounce_impl(pos, yaw, pitch, goal, primary, mirrored_origins[:, :, env], body)
+        return torch.cat([primary, bounced])
+
+    def _surfaces_at_impl(
+        self, pixels: Tensor, pos: Tensor, yaw: Tensor, pitch: Tensor, paths: Tensor
+    ) -> Tensor:
+        """(14, K, 1) surface frames of the K pixels' two paths (:meth:`_surfaces_impl`)."""
+        _, _, body, pos, yaw, pitch = self._pixel_views(pixels, pos, yaw, pitch)
+        return self._surfaces_impl(pos, yaw, pitch, paths, body)
+
+    def _paint_at_impl(
+        self,
+        rgb: Tensor,
+        pixels: Tensor,
+        pos: Tensor,
+        yaw: Tensor,
+        pitch: Tensor,
+        paths: Tensor,
+        surfaces: Tensor,
+        *looks: Tensor,
+    ) -> None:
+        """Overwrite the K pixels of ``rgb`` (N, 3, H, W) uint8 with their reflection and refraction mixed
+        (:meth:`_radiance`), in place."""
+        env, pix, body, pos, yaw, pitch, *looks = self._pixel_views(pixels, pos, yaw, pitch, *looks)
+        radiance = self._radiance(_split(pos), rotate_rays(body, yaw, pitch), paths, surfaces, _Looks(*looks))
+        colors = torch.stack([to_srgb_u8(c[:, 0]) for c in radiance], 1)  # (K, 3)
+        rgb.view(rgb.shape[0], 3, -1)[env, :, pix] = colors
 
     @property
     def _axis(self) -> tuple[Tensor, Tensor, Tensor]:
