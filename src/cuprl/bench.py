@@ -191,8 +191,9 @@ def bench_render(
     """Frames per second of the camera alone, with and without the surface optics (and stereo depth).
 
     The views are the first observations of ``num_envs`` training episodes (starts alternate air and
-    water, as in training), rendered ``frames`` times each after two untimed warm-up renders. Both
-    optics settings are timed in the same call, so their ratio compares like with like.
+    water, as in training). After three untimed warm-up renders, three blocks of ``frames`` renders are
+    timed and the fastest block counts. Both optics settings are timed in the same call, so their
+    ratio compares like with like.
 
     Returns:
         A JSON-ready dict: ``optics_off`` and ``optics_on`` (each ``frames_per_s``, ``render_ms`` per
@@ -218,18 +219,20 @@ def bench_render(
 
     def timed(render) -> dict[str, float]:
         t0 = time.perf_counter()
-        for _ in range(2):
+        for _ in range(3):  # builds the compiled stages, including the dynamic-size ones
             render()
         _sync(dev)
         warmup_s = time.perf_counter() - t0
-        t1 = time.perf_counter()
-        for _ in range(frames):
-            render()
-        _sync(dev)
-        elapsed = time.perf_counter() - t1
+        best = float("inf")
+        for _ in range(3):  # the best of three blocks: a descheduled thread only ever slows one down
+            t1 = time.perf_counter()
+            for _ in range(frames):
+                render()
+            _sync(dev)
+            best = min(best, time.perf_counter() - t1)
         return {
-            "frames_per_s": num_envs * frames / elapsed,
-            "render_ms": 1e3 * elapsed / frames,
+            "frames_per_s": num_envs * frames / best,
+            "render_ms": 1e3 * best / frames,
             "warmup_s": warmup_s,
         }
 
