@@ -280,8 +280,7 @@ class Camera:
             # the compiled stages from building a variant for zero pixels.
             if pixels.numel() > 0:
                 torch._dynamo.maybe_mark_dynamic(pixels, 0)  # one build for every count (K >= 2)
-                mirrored = self._origins(_split(pos * torch.tensor([1.0, 1.0, -1.0], device=pos.device)))
-                paths = self._bounce_at(pixels, pos, yaw, pitch, goal, rays, mirrored)
+                paths = self._bounce_at(pixels, pos, yaw, pitch, goal, rays)
                 surfaces = self._surfaces_at(pixels, pos, yaw, pitch, paths)
                 self._paint_at(rgb, pixels, pos, yaw, pitch, paths, surfaces, *looks)
         return rgb, depth, depth_m
@@ -327,7 +326,7 @@ class Camera:
         pitch: Tensor,
         goal: Tensor,
         rays: Tensor,
-        mirrored_origins: Tensor,
+        mirrored_origins: Tensor | None,
         body=None,
     ) -> Tensor:
         """Hits of the reflected and refracted rays at the surface, packed as (4, N, M).
@@ -335,7 +334,8 @@ class Camera:
         Args:
             pos, yaw, pitch, goal: the views, as in :meth:`render`.
             rays: (2, N, M) primary hits (:meth:`_trace_impl`).
-            mirrored_origins: (P, 3, N, 1) the mirrored cameras in every primitive's frame.
+            mirrored_origins: (P, 3, N, 1) the mirrored cameras in every primitive's frame, or None to
+                transform them per pixel.
             body: 3 x (N, M) body-frame rays, one set per view; the camera's pixels if None.
 
         Rows: reflected (t, surface), t counted from the camera, so it is the whole path length;
@@ -451,15 +451,16 @@ class Camera:
         pitch: Tensor,
         goal: Tensor,
         rays: Tensor,
-        mirrored_origins: Tensor,
     ) -> Tensor:
         """Primary, reflected and refracted hits of the K pixels, packed as (6, K, 1) (:meth:`_bounce_impl`).
 
-        ``rays`` is the chunk's (2, N, M) primary trace; ``mirrored_origins`` (P, 3, N, 1).
+        ``rays`` is the chunk's (2, N, M) primary trace. The mirrored camera's position in each
+        primitive's frame is recomputed per pixel: a few multiply-adds, measured cheaper than gathering
+        the per-view table (maze: 421 -> 326 ms per 256 views).
         """
         env, pix, body, pos, yaw, pitch, goal = self._pixel_views(pixels, pos, yaw, pitch, goal)
         primary = rays[:, env, pix, None]
-        bounced = self._bounce_impl(pos, yaw, pitch, goal, primary, mirrored_origins[:, :, env], body)
+        bounced = self._bounce_impl(pos, yaw, pitch, goal, primary, None, body)
         return torch.cat([primary, bounced])
 
     def _surfaces_at_impl(
