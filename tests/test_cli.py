@@ -280,3 +280,19 @@ def test_bench_render_times_both_optics_and_stereo(tmp_path, capsys):
     )
     assert MACHINE_KEYS <= result["machine"].keys() and result["num_envs"] == 2
     assert "on/off time" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("algo", ["cuprl", "sac"])
+def test_bench_agent_writes_update_sample_and_memory_figures(tmp_path, capsys, algo):
+    js = tmp_path / "a.json"
+    args = ["bench", "agent", "--algo", algo, "--batch", "4", "--image-size", "16", "--capacity", "500"]
+    assert main([*args, "--repeats", "2", "--device", "cpu", "--json", str(js)]) == 0
+    result = json.loads(js.read_text())
+    assert result["update_s"] > 0 and result["sample_ms"] > 0 and result["device"] == "cpu"
+    assert result["bytes_per_transition"] > 0
+    if algo == "cuprl":  # RGB and depth frames stored once: 3·16·16 + 16·16 bytes and a little more
+        assert 4 * 16 * 16 <= result["bytes_per_transition"] < 4 * 16 * 16 + 200
+        assert result["update_to_encoder_pass"] > 0
+    else:
+        assert result["update_to_encoder_pass"] is None and result["bytes_per_transition"] < 200
+    assert f"agent {algo}" in capsys.readouterr().out

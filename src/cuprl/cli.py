@@ -217,6 +217,57 @@ def cmd_bench_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_agent(args: argparse.Namespace) -> int:
+    from cuprl.agents.bench import benchmark_update
+    from cuprl.agents.config import algorithm_config
+    from cuprl.bench import machine_info
+    from cuprl.envs.huauv_nav import resolve_device
+    from cuprl.replay import ReplayConfig
+    from cuprl.replay.bench import benchmark_sample
+
+    dev = resolve_device(args.device)
+    agent_cfg = algorithm_config(args.algo)
+    with _torch_threads(args.threads):
+        update = benchmark_update(args.algo, args.batch, args.image_size, dev, repeats=args.repeats)
+        images = agent_cfg.policy_input != "state"
+        # Store only the frames the algorithm reads: its policy input and its contrastive pair.
+        replay_cfg = ReplayConfig(
+            capacity=args.capacity,
+            prioritized=agent_cfg.prioritized,
+            store_rgb=images and (agent_cfg.policy_input == "rgb" or "rgb" in agent_cfg.contrastive),
+            store_depth=images and (agent_cfg.policy_input == "depth" or "depth" in agent_cfg.contrastive),
+        )
+        hw = (args.image_size, args.image_size)
+        sample = benchmark_sample(replay_cfg, hw, args.batch, device=dev, repeats=args.repeats * 5)
+    result = {
+        "benchmark": "agent",
+        "algo": args.algo,
+        "batch_size": args.batch,
+        "image_size": args.image_size,
+        "update_s": update["update_s"],
+        "encoder_pass_s": update["encoder_pass_s"],
+        "update_to_encoder_pass": update["ratio"],
+        "sample_ms": sample["sample_ms"],
+        "bytes_per_transition": sample["bytes_per_transition"],
+        "replay_capacity": args.capacity,
+        "prioritized": agent_cfg.prioritized,
+        "device": str(dev),
+        "machine": machine_info(dev),
+    }
+    ratio = result["update_to_encoder_pass"]
+    versus = "no encoder" if ratio is None else f"{ratio:.2f}x an encoder forward+backward"
+    print(
+        f"agent {args.algo}: update {result['update_s']:.3f} s ({versus}), sample {result['sample_ms']:.2f} "
+        f"ms for {args.batch}, {result['bytes_per_transition']:,.0f} bytes per transition, {dev}"
+    )
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(result, indent=2, default=str) + "\n")
+        print(f"wrote {path}")
+    return 0
+
+
 def _bench_sim_one(args: argparse.Namespace, n: int) -> dict:
     from cuprl import bench
 
@@ -430,6 +481,33 @@ def build_parser() -> argparse.ArgumentParser:
     rend.add_argument("--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)")
     rend.add_argument("--json", help="write the result(s) to this JSON file")
     rend.set_defaults(func=cmd_bench_render)
+
+    agent = bench_sub.add_parser(
+        "agent",
+        help="seconds per agent update, replay sampling latency and bytes per transition",
+        description="One full update of the algorithm on a synthetic batch (the paper config by default: "
+        "batch 170, 100 x 100 images, hidden 1024), against one forward + backward pass of its encoder on "
+        "the same batch; and the replay: a buffer of --capacity filled with random frames, sampled --batch "
+        "at a time. Writes update_s, sample_ms, bytes_per_transition and device (--json).",
+    )
+    agent.add_argument(
+        "--algo",
+        default="cuprl",
+        choices=("cuprl", "depth-cuprl", "curl-depth", "curl", "sac-cnn-prio", "sac"),
+        help="algorithm (default: cuprl)",
+    )
+    agent.add_argument("--batch", type=_positive_int, default=170, help="batch size (default 170, ref code)")
+    agent.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
+    agent.add_argument(
+        "--capacity", type=_positive_int, default=100_000, help="replay capacity (default 100000)"
+    )
+    agent.add_argument("--repeats", type=_positive_int, default=4, help="timed updates (default 4)")
+    agent.add_argument("--device", default="auto", help="cpu, cuda or auto (default: auto)")
+    agent.add_argument(
+        "--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)"
+    )
+    agent.add_argument("--json", help="write the result to this JSON file")
+    agent.set_defaults(func=cmd_bench_agent)
 
     demo = sub.add_parser(
         "demo",

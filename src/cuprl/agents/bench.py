@@ -113,9 +113,10 @@ def benchmark_update(
 
     Returns:
         ``update_s`` (mean seconds per update), ``encoder_pass_s`` (mean seconds per encoder forward +
-        backward), ``ratio`` (update_s / encoder_pass_s; target ≤ 2.0 for ``cuprl`` at the paper
-        config), ``device`` (in words), and the settings: ``algo``, ``batch_size``, ``image_size``,
-        ``encoder_px``, ``hidden_dim``, ``repeats``.
+        backward; None for the state baseline, which has no encoder), ``ratio`` (update_s /
+        encoder_pass_s, or None; target <= 2.0 for ``cuprl`` at the paper config), ``device`` (in
+        words), and the settings: ``algo``, ``batch_size``, ``image_size``, ``encoder_px``,
+        ``hidden_dim``, ``repeats``.
     """
     dev = torch.device(device)
     if ALGORITHMS.get(algo, {}).get("crop_size") is not None and "crop_size" not in overrides:
@@ -128,16 +129,18 @@ def benchmark_update(
     update_times = [_timed(lambda: agent.update(batch, next(step)), dev) for _ in range(warmup + repeats)]
 
     encoder = agent.critic.encoder
-    view = agent._training_views(batch, batch_size)[0]  # what the online encoder sees in the update
+    pass_s = None
+    if cfg.policy_input != "state":  # the state baseline has no encoder to compare with
+        view = agent._training_views(batch, batch_size)[0]  # what the online encoder sees in the update
 
-    def encoder_pass() -> None:
+        def encoder_pass() -> None:
+            encoder.zero_grad(set_to_none=True)
+            encoder(view).sum().backward()
+
+        pass_times = [_timed(encoder_pass, dev) for _ in range(warmup + repeats)]
         encoder.zero_grad(set_to_none=True)
-        encoder(view).sum().backward()
-
-    pass_times = [_timed(encoder_pass, dev) for _ in range(warmup + repeats)]
-    encoder.zero_grad(set_to_none=True)
+        pass_s = statistics.fmean(pass_times[warmup:])
     update_s = statistics.fmean(update_times[warmup:])
-    pass_s = statistics.fmean(pass_times[warmup:])
     return {
         "algo": algo,
         "batch_size": batch_size,
@@ -147,6 +150,6 @@ def benchmark_update(
         "repeats": repeats,
         "update_s": update_s,
         "encoder_pass_s": pass_s,
-        "ratio": update_s / pass_s if pass_s > 0 else float("nan"),
+        "ratio": None if pass_s is None else update_s / pass_s,
         "device": describe_device(dev),
     }
