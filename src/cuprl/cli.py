@@ -342,6 +342,48 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from cuprl.train import make_config, train
+
+    if args.resume is not None:
+        given = [
+            f"--{k.replace('_', '-')}"
+            for k in ("algo", "world", "seed", "out", "device", "num_envs", "preset")
+            if getattr(args, k) is not None
+        ] + (["--set"] if args.set else [])
+        if given:
+            raise ConfigError(
+                f"--resume continues a run with its own config.json; drop {', '.join(given)} (only --steps "
+                "may change)"
+            )
+        with _torch_threads(args.threads):
+            summary = train(None, args.resume, resume=True, steps=args.steps, progress=not args.no_progress)
+    else:
+        missing = [f"--{k}" for k in ("algo", "world", "steps", "out") if getattr(args, k) is None]
+        if missing:
+            raise ConfigError(f"train needs {', '.join(missing)} (or --resume DIR to continue a run)")
+        cfg = make_config(
+            args.preset or "paper",
+            args.set,
+            algo=args.algo,
+            world=args.world,
+            steps=args.steps,
+            seed=args.seed,
+            device=args.device,
+            num_envs=args.num_envs,
+        )
+        with _torch_threads(args.threads):
+            summary = train(cfg, args.out, progress=not args.no_progress)
+    metrics = summary["metrics"]
+    evals = ", ".join(f"{k} {metrics[k]:.3g}" for k in ("eval/return", "eval/success") if k in metrics)
+    print(
+        f"trained {summary['step']} steps ({summary['updates']} updates) in {summary['time_s']:.1f} s"
+        + (f"; last {evals}" if evals else "")
+    )
+    print(f"run directory: {summary['out_dir']}")
+    return 0
+
+
 def cmd_worlds(args: argparse.Namespace) -> int:
     from cuprl.sim.world import list_worlds, load_world
 
@@ -535,6 +577,56 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads", type=int, default=1, help="torch CPU threads; 0 keeps torch's default (default 1)"
     )
     demo.set_defaults(func=cmd_demo)
+
+    from cuprl.agents.config import ALGORITHMS
+    from cuprl.train import PRESETS
+
+    trn = sub.add_parser(
+        "train",
+        help="train an agent (SPEC §9): CSV/TensorBoard logs, evaluations, atomic checkpoints, resume",
+        description="Train --algo on --world for --steps env steps and write the run directory --out: "
+        "config.json, metrics.csv (one row per log interval: step, time_s, steps_per_s and every metric), "
+        "checkpoint.pt (atomic; every checkpoint_every_steps and at the end) and tb/ (TensorBoard, only if "
+        "the tensorboard package is installed). Random uniform actions for the first random_steps, one "
+        "update per env step after update_after_steps; every eval_every_steps, eval_episodes deterministic "
+        "episodes on a separate env (eval/return: mean return; eval/success: fraction of episodes with at "
+        "least one arrival). --resume DIR continues a stopped run from its last checkpoint (optionally to a "
+        "new --steps): the agent, counters and RNG states are restored, CSV rows written after the "
+        "checkpoint are dropped, and the replay buffer, which is not saved, is refilled with "
+        "update_after_steps random-action transitions that do not count as training steps. --out must "
+        "not already hold a run.",
+    )
+    trn.add_argument("--algo", choices=tuple(ALGORITHMS), help="algorithm (required unless --resume)")
+    trn.add_argument("--world", help="world name or file (required unless --resume)")
+    trn.add_argument(
+        "--steps", type=_positive_int, help="total env steps (required; with --resume: a new total)"
+    )
+    trn.add_argument("--seed", type=int, help="seed of env, agent, replay and random actions (default 0)")
+    trn.add_argument("--out", help="run directory to create (required unless --resume)")
+    trn.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default: auto")
+    trn.add_argument(
+        "--num-envs",
+        type=_positive_int,
+        help="parallel training envs (default 1; step counts must be multiples of it)",
+    )
+    trn.add_argument(
+        "--preset",
+        choices=tuple(PRESETS),
+        help="paper (default: SPEC settings, 100 px, kinematic dynamics) or tiny (32 px, hidden 64, batch "
+        "32, replay 5000, eval every 250 steps: CPU demos and tests)",
+    )
+    trn.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a TrainConfig field (e.g. eval_every_steps=500, image_size=64) or an agent field "
+        "(agent.hidden_dim=128); repeatable; unknown keys are errors",
+    )
+    trn.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
+    trn.add_argument("--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)")
+    trn.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    trn.set_defaults(func=cmd_train)
 
     worlds = sub.add_parser(
         "worlds", help="list the shipped worlds", description="List the shipped worlds with a description."

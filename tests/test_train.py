@@ -1,0 +1,112 @@
+"""Training loop: run directory, CSV rows, checkpoints, resume, config errors, CLI (tiny settings)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+import torch
+
+from cuprl.cli import main
+from cuprl.errors import CheckpointError, ConfigError
+from cuprl.train import make_config, train
+
+TINY = [
+    "image_size=16",
+    "eval_every_steps=40",
+    "eval_episodes=2",
+    "max_episode_steps=25",
+    "random_steps=10",
+    "update_after_steps=20",
+    "checkpoint_every_steps=20",
+    "log_every_steps=10",
+    "replay_capacity=500",
+    "agent.batch_size=16",
+    "agent.hidden_dim=32",
+]
+
+
+@pytest.fixture(autouse=True)
+def _threads():
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+def _cfg(steps: int, **kw):
+    return make_config("tiny", TINY, algo="cuprl", world="empty", steps=steps, seed=0, device="cpu", **kw)
+
+
+def _rows(path):
+    with (path / "metrics.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_short_run_writes_run_directory(tmp_path):
+    summary = train(_cfg(60), tmp_path / "run", progress=False)
+    run = tmp_path / "run"
+    assert summary["step"] == 60
+    assert json.loads((run / "config.json").read_text())["steps"] == 60
+    ckpt = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert ckpt["step"] == 60 and ckpt["csv_rows"] == 6
+    rows = _rows(run)
+    assert [int(r["step"]) for r in rows] == list(range(10, 61, 10))
+    assert rows[0].keys() >= {"step", "time_s", "steps_per_s", "eval/return", "eval/success"}
+    assert rows[3]["eval/success"] != "" and rows[-1]["train/critic_loss"] != ""
+    assert 0.0 <= summary["metrics"]["eval/success"] <= 1.0
+
+
+def test_resume_after_kill_keeps_each_row_once(tmp_path):
+    run = tmp_path / "run"
+
+    def kill(step, metrics):
+        if step == 50:  # after the step-40 checkpoint, before the step-60 one
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(_cfg(80), run, logger=kill, progress=False)
+    assert torch.load(run / "checkpoint.pt", weights_only=False)["step"] == 40
+    assert int(_rows(run)[-1]["step"]) == 50  # a row written after the checkpoint, to be dropped
+    summary = train(None, run, resume=True, progress=False)
+    assert summary["step"] == 80
+    assert [int(r["step"]) for r in _rows(run)] == list(range(10, 81, 10))
+    with pytest.raises(ConfigError, match="below the checkpoint"):
+        train(None, run, resume=True, steps=40, progress=False)
+
+
+def test_config_errors(tmp_path):
+    with pytest.raises(ConfigError, match="Valid keys|valid keys"):
+        make_config("tiny", ["agent.hiden_dim=3"], algo="cuprl", world="empty", steps=10)
+    with pytest.raises(ConfigError, match="valid keys"):
+        make_config("tiny", ["nope=3"], algo="cuprl", world="empty", steps=10)
+    with pytest.raises(ConfigError, match="preset"):
+        make_config("huge", algo="cuprl", world="empty", steps=10)
+    with pytest.raises(ConfigError, match="algorithm"):
+        make_config("tiny", algo="ppo", world="empty", steps=10)
+    with pytest.raises(CheckpointError, match="checkpoint.pt"):
+        train(None, tmp_path / "nothing", resume=True, progress=False)
+    train(_cfg(20), tmp_path / "run", progress=False)
+    with pytest.raises(ConfigError, match="--resume"):
+        train(_cfg(20), tmp_path / "run", progress=False)
+
+
+def test_seeded_runs_are_identical(tmp_path):
+    a = train(_cfg(40), tmp_path / "a", progress=False)["metrics"]
+    b = train(_cfg(40), tmp_path / "b", progress=False)["metrics"]
+    assert a == b
+
+
+def test_cli_train_and_resume(tmp_path, capsys):
+    out = str(tmp_path / "cli")
+    base = ["train", "--algo", "sac-cnn-prio", "--world", "empty", "--seed", "1", "--out", out]
+    sets = [x for item in TINY for x in ("--set", item)]
+    assert main([*base, "--steps", "20", "--preset", "tiny", "--device", "cpu", "--no-progress", *sets]) == 0
+    assert "trained 20 steps" in capsys.readouterr().out
+    assert main([*base, "--steps", "20", "--no-progress"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["train", "--resume", out, "--steps", "40", "--no-progress"]) == 0
+    assert "trained 40 steps" in capsys.readouterr().out
+    assert [int(r["step"]) for r in _rows(tmp_path / "cli")] == [10, 20, 30, 40]
+    assert main(["train", "--resume", str(tmp_path / "none"), "--no-progress"]) == 2
