@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+import torch
 
 from cuprl.sim.camera import CameraConfig
 from cuprl.sim.dynamics import DynamicsConfig
@@ -12,6 +13,16 @@ from cuprl.sim.simulator import SimConfig, Simulator
 from cuprl.sim.task import TaskConfig
 
 SMALL_PX = 16
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """Run a module on one torch thread: on a busy 2-core machine two OpenMP threads ran CPU-heavy
+    modules (stereo, agents, training) several times slower. Use with ``pytestmark``."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 @pytest.fixture

@@ -35,12 +35,7 @@ PX, CROP, B, POSE, ACT = 24, 20, 8, 4, 3
 TINY = {"image_size": PX, "hidden_dim": 32, "feature_dim": 16, "num_filters": 8, "batch_size": B}
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def tiny_config(algo: str, **overrides):

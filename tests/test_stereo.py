@@ -28,13 +28,7 @@ WALL_X_M = 2.0  # front face of the test wall
 WALL_Z_M = 2.5  # camera height in front of the test wall: every ray meets the wall above the water
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Render on one thread: on a busy 2-core machine two OpenMP threads ran this file ~3x slower."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def poses(rows):

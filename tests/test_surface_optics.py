@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cuprl.sim import optics
-from cuprl.sim.camera import Camera, CameraConfig, _Looks, _split, body_rays
+from cuprl.sim.camera import _LOOKS, Camera, CameraConfig, _Looks, _split, body_rays, rotate_rays
 from cuprl.sim.randomization import RandomizationConfig
 from cuprl.sim.shading import Lighting
 from cuprl.sim.simulator import SimConfig, Simulator
@@ -203,19 +203,8 @@ def linear_radiance(camera: Camera, pos, yaw, pitch, goal) -> tuple[torch.Tensor
     mirrored = camera._origins(_split(pos * torch.tensor([1.0, 1.0, -1.0])))
     rays = torch.cat([rays, camera._bounce(pos, yaw, pitch, goal, rays, mirrored)])
     surfaces = camera._surfaces(pos, yaw, pitch, rays)
-    d = __import__("cuprl.sim.camera", fromlist=["rotate_rays"]).rotate_rays(camera._rays, yaw, pitch)
-    names = (
-        "beta_d",
-        "beta_b",
-        "b_inf",
-        "k_d",
-        "sun_dir",
-        "sun_intensity",
-        "ambient",
-        "tint",
-        "texture_scale",
-    )
-    return camera._radiance(_split(pos), d, rays, surfaces, _Looks(*(getattr(looks, n) for n in names)))
+    d = rotate_rays(camera._rays, yaw, pitch)
+    return camera._radiance(_split(pos), d, rays, surfaces, _Looks(*(getattr(looks, n) for n in _LOOKS)))
 
 
 @pytest.mark.parametrize("world_name", ["pool4", "maze"])

@@ -63,9 +63,28 @@ def cpu_busy_s() -> float | None:
     return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
 
 
-def _sync(device: torch.device) -> None:
+def sync_device(device: torch.device) -> None:
+    """Wait for queued work on ``device`` (CUDA); a no-op on CPU. Every timing brackets itself with it."""
     if device.type == "cuda":
         torch.cuda.synchronize(device)
+
+
+def cpu_snapshot() -> tuple[float | None, float]:
+    """(all processes' CPU seconds, this process's CPU seconds), to pass to :func:`other_load_cores`."""
+    return cpu_busy_s(), time.process_time()
+
+
+def other_load_cores(start: tuple[float | None, float], elapsed_s: float) -> float | None:
+    """Other processes' CPU use since ``start`` (:func:`cpu_snapshot`), in cores; None without /proc/stat.
+
+    It skews CPU timings badly (torch's threads wait for each other when one is descheduled), so every
+    result records it.
+    """
+    busy0, ours0 = start
+    busy1, ours1 = cpu_snapshot()
+    if busy0 is None or busy1 is None:
+        return None
+    return max(0.0, (busy1 - busy0) - (ours1 - ours0)) / elapsed_s
 
 
 def bench_sim(
@@ -140,18 +159,15 @@ def bench_sim(
     vec.reset_tensor(seed=seed)
     for _ in range(warmup_steps):
         vec.step_tensor(actions())
-    _sync(dev)
+    sync_device(dev)
     warmup_s = time.perf_counter() - t0
 
-    busy0, ours0, t1 = cpu_busy_s(), time.process_time(), time.perf_counter()
+    load0, t1 = cpu_snapshot(), time.perf_counter()
     for _ in range(steps):
         obs, *_ = vec.step_tensor(actions())
-    _sync(dev)
+    sync_device(dev)
     elapsed_s = time.perf_counter() - t1
-    # Other processes' CPU use during the timed steps, in cores: it skews CPU timings badly (torch's
-    # threads wait for each other when one is descheduled), so every result records it.
-    busy1, ours1 = cpu_busy_s(), time.process_time()
-    others = None if busy0 is None else max(0.0, (busy1 - busy0) - (ours1 - ours0)) / elapsed_s
+    others = other_load_cores(load0, elapsed_s)
     if obs.rgb.shape != (num_envs, 3 * frame_stack, image_size, image_size):
         raise RuntimeError(f"bench sim: unexpected observation shape {tuple(obs.rgb.shape)}")
     env.close()
@@ -221,14 +237,14 @@ def bench_render(
         t0 = time.perf_counter()
         for _ in range(3):  # builds the compiled stages, including the dynamic-size ones
             render()
-        _sync(dev)
+        sync_device(dev)
         warmup_s = time.perf_counter() - t0
         best = float("inf")
         for _ in range(3):  # the best of three blocks: a descheduled thread only ever slows one down
             t1 = time.perf_counter()
             for _ in range(frames):
                 render()
-            _sync(dev)
+            sync_device(dev)
             best = min(best, time.perf_counter() - t1)
         return {
             "frames_per_s": num_envs * frames / best,
@@ -237,7 +253,7 @@ def bench_render(
         }
 
     results: dict[str, Any] = {}
-    busy0, ours0, t_all = cpu_busy_s(), time.process_time(), time.perf_counter()
+    load0, t_all = cpu_snapshot(), time.perf_counter()
     for name, optics_on in (("optics_off", False), ("optics_on", True)):
         camera = Camera.for_world(
             sim.world, dataclasses.replace(cam_cfg, surface_optics=optics_on), dev, compile
@@ -253,15 +269,13 @@ def bench_render(
         t0 = time.perf_counter()
         for _ in range(frames):
             depth.render_pair(pos, yaw, goal)
-        _sync(dev)
+        sync_device(dev)
         t1 = time.perf_counter()
         for _ in range(frames):
             depth.reduce(depth.match(pair))
         t2 = time.perf_counter()
         stereo_result.update(render_ms=1e3 * (t1 - t0) / frames, match_ms=1e3 * (t2 - t1) / frames)
-    elapsed_all = time.perf_counter() - t_all
-    busy1, ours1 = cpu_busy_s(), time.process_time()
-    others = None if busy0 is None else max(0.0, (busy1 - busy0) - (ours1 - ours0)) / elapsed_all
+    others = other_load_cores(load0, time.perf_counter() - t_all)
     return {
         "benchmark": "render",
         **results,

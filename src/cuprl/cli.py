@@ -98,6 +98,14 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _write_json(path: str, result) -> None:
+    """Write a benchmark result (a dict or a list of them) as indented JSON, creating the directory."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2, default=str) + "\n")
+    print(f"wrote {out}")
+
+
 # ---------------------------------------------------------------------- commands
 def cmd_render(args: argparse.Namespace) -> int:
     from cuprl import viz
@@ -171,10 +179,7 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
     with _torch_threads(args.threads):
         results = [_bench_sim_one(args, n) for n in args.num_envs]
     if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results[0] if len(results) == 1 else results, indent=2) + "\n")
-        print(f"wrote {path}")
+        _write_json(args.json, results[0] if len(results) == 1 else results)
     if args.markdown:
         print(f"updated {bench.update_markdown(args.markdown, results)}")
     return 0
@@ -210,10 +215,7 @@ def cmd_bench_render(args: argparse.Namespace) -> int:
             print(line, flush=True)
             results.append(r)
     if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results[0] if len(results) == 1 else results, indent=2) + "\n")
-        print(f"wrote {path}")
+        _write_json(args.json, results[0] if len(results) == 1 else results)
     return 0
 
 
@@ -261,10 +263,7 @@ def cmd_bench_agent(args: argparse.Namespace) -> int:
         f"ms for {args.batch}, {result['bytes_per_transition']:,.0f} bytes per transition, {dev}"
     )
     if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(result, indent=2, default=str) + "\n")
-        print(f"wrote {path}")
+        _write_json(args.json, result)
     return 0
 
 

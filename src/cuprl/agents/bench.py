@@ -17,6 +17,7 @@ from torch import Tensor
 
 from cuprl.agents.config import ALGORITHMS, AgentConfig, algorithm_config
 from cuprl.agents.sac import Agent
+from cuprl.bench import sync_device
 
 
 @dataclass(frozen=True)
@@ -85,12 +86,10 @@ def describe_device(device: torch.device) -> str:
 
 
 def _timed(fn: Any, device: torch.device) -> float:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
+    sync_device(device)
     t0 = time.perf_counter()
     fn()
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
+    sync_device(device)
     return time.perf_counter() - t0
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import torch
 
+from cuprl.bench import sync_device
 from cuprl.config import replace
 from cuprl.replay.buffer import ReplayBuffer, ReplayConfig
 from cuprl.replay.sampler import combine_td_errors
@@ -63,7 +64,7 @@ def benchmark_sample(
         truncated = no | ((i % episode_steps) == 0)
         t0 = time.perf_counter()
         buf.add(obs(i), action, reward, no, truncated)
-        _sync(device)
+        sync_device(device)
         add_times.append(time.perf_counter() - t0)
 
     def timed(fn) -> list[float]:
@@ -73,7 +74,7 @@ def benchmark_sample(
         for _ in range(repeats):
             t0 = time.perf_counter()
             fn()
-            _sync(device)
+            sync_device(device)
             out.append(1e3 * (time.perf_counter() - t0))
         return out
 
@@ -112,8 +113,3 @@ def benchmark_configs(**kwargs: Any) -> list[dict[str, Any]]:
     """:func:`benchmark_sample` for prioritized and uniform replay with the same other settings."""
     base = kwargs.pop("cfg", None) or ReplayConfig()
     return [benchmark_sample(replace(base, prioritized=p), **kwargs) for p in (True, False)]
-
-
-def _sync(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)

@@ -19,7 +19,7 @@ from torch import Tensor
 
 from cuprl.errors import ConfigError
 from cuprl.sim import optics, shading
-from cuprl.sim.geometry import BIG, EPS_T, SKY, SceneGeometry, ray_box
+from cuprl.sim.geometry import EPS_T, SKY, SceneGeometry, ray_box
 from cuprl.sim.randomization import Appearance, fixed_appearance
 
 GOAL_HALF_M = 0.05  # the goal marker is a 0.1 m cube (SPEC §2)
@@ -408,7 +408,9 @@ class Camera:
         d = rotate_rays(self._rays, yaw, pitch)
         o = _split(pos)
         t, surface = rays[0], rays[1]
-        s, crosses = optics.surface_crossing(o[2], d[2], t)
+        crosses = None
+        if cfg.depth_sees_surface or self._bounces:
+            s, crosses = optics.surface_crossing(o[2], d[2], t)
 
         if cfg.render_depth:
             visible = surface != float(SKY)
@@ -563,13 +565,12 @@ class _SurfacePaths:
     def __init__(self, o, d, t: Tensor | None = None):
         self.o, self.d = o, d
         self.from_water = o[2] < 0
-        toward = torch.where(self.from_water, d[2] > 0, d[2] < 0)
-        self.s, _ = optics.surface_crossing(o[2], d[2], torch.full_like(d[2], BIG))
+        self.s, toward = optics.surface_distance(o[2], d[2])  # s is 0 where the ray never gets there
         d_t, self.total, eta = optics.refract_through_surface(d, self.from_water)
         # Rays that never meet the surface keep their own direction as a placeholder refracted ray.
         self.d_t = tuple(torch.where(toward, a, b) for a, b in zip(d_t, d))
         self.eta = torch.where(toward, eta, 1.0)
-        s = torch.where(toward, self.s, 0.0)
+        s = self.s
         self.point = (o[0] + s * d[0], o[1] + s * d[1], torch.where(toward, 0.0, o[2]))
         if t is not None:
             self.crosses = toward & (self.s < t)

@@ -143,21 +143,31 @@ def schlick_r0(n: float = WATER_INDEX) -> float:
     return ((n - 1.0) / (n + 1.0)) ** 2
 
 
-def surface_crossing(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
-    """Where rays first meet z = 0, and whether they do before their hit at ``t``.
+def surface_distance(origin_z: Tensor, dir_z: Tensor) -> tuple[Tensor, Tensor]:
+    """Where rays meet z = 0, if they head for it at all.
 
     A camera at exactly z = 0 is in air (as :func:`water_path_length` counts it): its downward rays
-    cross at once, its level and upward rays never do.
+    meet the surface at once, its level and upward rays never do.
 
     Args:
-        origin_z, dir_z, t: (...) ray origin height (m), vertical direction component, hit distance (m).
+        origin_z, dir_z: (...) ray origin height (m) and vertical direction component.
+
+    Returns:
+        (s, toward): (...) m along the ray to the surface (0 where the ray never meets it), and bool,
+        the ray moves towards the surface.
+    """
+    toward = torch.where(origin_z < 0, dir_z > 0, dir_z < 0)
+    s = torch.where(toward, -origin_z / torch.where(toward, dir_z, 1.0), 0.0)
+    return s, toward
+
+
+def surface_crossing(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
+    """:func:`surface_distance`, and whether rays meet the surface before their hit at ``t`` (...) m.
 
     Returns:
         (s, crosses): (...) m along the ray to the surface (0 where the ray never meets it), and bool.
     """
-    in_water = origin_z < 0
-    toward = torch.where(in_water, dir_z > 0, dir_z < 0)
-    s = torch.where(toward, -origin_z / torch.where(toward, dir_z, 1.0), 0.0)
+    s, toward = surface_distance(origin_z, dir_z)
     return s, toward & (s < t)
 
 
