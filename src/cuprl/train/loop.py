@@ -1,0 +1,344 @@
+"""Training (SPEC §9): the act → step → store → update → evaluate → checkpoint loop, its logs and resume.
+
+The run directory and its files: :mod:`cuprl.train.rundir`.
+
+Counting: a *step* is one environment transition. With ``num_envs = K`` every vector step adds K steps
+and does ``updates_per_step * K`` agent updates (paper: one update per env step), so ``steps``,
+``eval_every_steps``, ``log_every_steps`` and ``checkpoint_every_steps`` must be multiples of K.
+
+Evaluation: ``eval_episodes`` episodes run in parallel on a separate vector env of as many envs (same
+world, training episodes: random start and goal, the goal respawns on arrival), deterministic policy,
+fixed seed ``seed + EVAL_SEED_OFFSET`` every time, so successive evaluations see the same starts. An
+episode lasts until collision or ``max_episode_steps``. Logged: ``eval/return`` (mean undiscounted
+return), ``eval/success`` (fraction of episodes with at least one arrival, d < 0.4 m), ``eval/arrivals``
+(mean arrivals per episode), ``eval/collision`` (fraction ended by a collision), ``eval/length``.
+
+Resume: the checkpoint keeps the agent (networks, optimizers, generator), the step and update counts,
+the torch / numpy / python RNG states, the random-action generator, the env reset seed and the number
+of CSV rows written. It does **not** keep the replay buffer or the envs' physical state: on resume the
+training env is reset with a new seed derived from the step, and the buffer is refilled with
+``update_after_steps`` uniform random-action transitions that are **not** counted as training steps
+(no updates, logs or step-count increments happen during the refill). CSV rows written after the
+checkpoint are dropped, so a resumed run's ``metrics.csv`` has each logged step exactly once. A resumed
+run therefore does not reproduce the uninterrupted one bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from cuprl.errors import CuprlError
+from cuprl.train.config import TrainConfig, config_dict
+from cuprl.train.logs import CsvLog, Progress, tensorboard_writer
+from cuprl.train.rundir import CHECKPOINT_FILE, CHECKPOINT_FORMAT, METRICS_FILE, open_run, write_checkpoint
+
+EVAL_SEED_OFFSET = 100_000
+"""Eval env seed = ``seed + EVAL_SEED_OFFSET`` (its envs get consecutive seeds from there)."""
+RESUME_SEED_STRIDE = 7_919
+"""A resumed training env is reset with seed ``seed + RESUME_SEED_STRIDE * (1 + step)``."""
+
+Logger = Callable[[int, dict[str, float]], None]
+
+
+class TrainingDivergedError(CuprlError, FloatingPointError):
+    """A loss became NaN or infinite; the run stopped and its last checkpoint was kept."""
+
+
+def train(
+    cfg: TrainConfig | None,
+    out_dir: str | os.PathLike,
+    resume: bool = False,
+    logger: Logger | None = None,
+    progress: bool = True,
+    steps: int | None = None,
+) -> dict[str, Any]:
+    """Train ``cfg.algo`` and write the run directory (see the module docstring).
+
+    Args:
+        cfg: the settings; with ``resume``, None reads the run's ``config.json`` (a given cfg must match
+            it except for ``steps``).
+        out_dir: the run directory (created).
+        resume: continue the run in ``out_dir`` from its checkpoint.
+        logger: called as ``logger(step, metrics)`` for every log row, after the CSV write.
+        progress: draw a progress bar on stderr.
+        steps: with ``resume``, a new total step count (>= the checkpoint's).
+
+    Returns:
+        ``{"step", "updates", "time_s", "out_dir", "metrics"}``: metrics is the last value of every
+        logged key (``eval/*`` from the last evaluation).
+
+    Raises:
+        ConfigError: ``out_dir`` already holds a run and ``resume`` is False, or a bad setting.
+        CheckpointError: ``resume`` without a readable checkpoint in ``out_dir``.
+        TrainingDivergedError: a non-finite loss; the last checkpoint is kept.
+    """
+    out = Path(out_dir)
+    cfg, state = open_run(cfg, out, resume, steps)
+    run = _Run(cfg, out, state, logger, progress)
+    try:
+        run.loop()
+    finally:
+        run.close()
+    return run.summary()
+
+
+class _Run:
+    """The state of one training run; :meth:`loop` is the loop."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, state: dict | None, logger: Logger | None, bar: bool):
+        import gymnasium
+
+        import cuprl  # noqa: F401  (registers cuprl/HUAUVNav-v0)
+        from cuprl.agents import Agent
+        from cuprl.envs.huauv_nav import resolve_device
+        from cuprl.replay import ReplayBuffer, ReplayConfig
+
+        self.cfg, self.out, self.logger = cfg, out, logger
+        self.device = resolve_device(cfg.device)
+        self.agent_cfg = cfg.agent_config()
+        k = cfg.num_envs
+
+        def make_env(n: int):
+            return gymnasium.make_vec(
+                "cuprl/HUAUVNav-v0",
+                num_envs=n,
+                vectorization_mode="vector_entry_point",
+                world=cfg.world,
+                image_size=cfg.image_size,
+                dynamics=cfg.dynamics,
+                max_episode_steps=cfg.max_episode_steps,
+                frame_stack=self.agent_cfg.frame_stack,
+                device=self.device,
+            )
+
+        self.env, self.eval_env = make_env(k), make_env(cfg.eval_episodes)
+        pose_dim = self.env.single_observation_space["pose"].shape[0]
+        action_dim = self.env.single_action_space.shape[0]
+        self.agent = Agent(self.agent_cfg, pose_dim, action_dim, self.device, seed=cfg.seed)
+        a = self.agent_cfg
+        images = a.policy_input != "state"
+        replay_cfg = ReplayConfig(
+            capacity=cfg.replay_capacity,
+            prioritized=a.prioritized,
+            # β reaches 1 at the run's last update (ours; the ref code anneals over 100 000 samples)
+            beta_steps=max(1, (cfg.steps - cfg.update_after_steps) * cfg.updates_per_step),
+            frame_stack=a.frame_stack,
+            store_rgb=images and (a.policy_input == "rgb" or "rgb" in a.contrastive),
+            store_depth=images and (a.policy_input == "depth" or "depth" in a.contrastive),
+        )
+        self.replay = ReplayBuffer.for_env(replay_cfg, self.env, seed=cfg.seed)
+        self.action_gen = torch.Generator(device=self.device)
+        self.action_gen.manual_seed(cfg.seed + 2)
+        self.step, self.updates, self.csv_rows, self.elapsed_s = 0, 0, 0, 0.0
+        self.env_seed = cfg.seed
+        if state is None:
+            random.seed(cfg.seed)
+            np.random.seed(cfg.seed % 2**32)  # noqa: NPY002  (the global state users' code may use)
+            torch.manual_seed(cfg.seed)
+        else:
+            self._restore(state)
+        self.csv = CsvLog(out / METRICS_FILE, self.csv_rows)
+        self.tb = tensorboard_writer(out / "tb", purge_step=self.step if state is not None else None)
+        self.bar = Progress(cfg.steps, self.step) if bar else None
+        self.pending: dict[str, list[float]] = {}
+        self.last: dict[str, float] = {}
+        self.ep_return = torch.zeros(k, device=self.device)
+        self.ep_length = torch.zeros(k, dtype=torch.int64, device=self.device)
+        self.reset_rows = torch.zeros(k, dtype=torch.bool, device=self.device)
+        self.t_row, self.step_row = time.perf_counter(), self.step
+        self.t_start, self.elapsed_at_start = time.perf_counter(), self.elapsed_s
+
+    # ------------------------------------------------------------------ the loop
+    def loop(self) -> None:
+        """act → step → store → update → maybe evaluate → maybe log → maybe checkpoint."""
+        cfg, k = self.cfg, self.cfg.num_envs
+        obs = self._start()
+        while self.step < cfg.steps:
+            action = self._act(obs)
+            obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
+            self.replay.add(obs, action, reward, terminated, truncated)
+            self._track_episodes(reward, terminated, truncated)
+            self.step += k
+            if self.step > cfg.update_after_steps:
+                self._update(cfg.updates_per_step * k)
+            evaluate = _crossed(self.step, k, cfg.eval_every_steps)
+            if evaluate:
+                self._record(self._evaluate())
+            if evaluate or _crossed(self.step, k, cfg.log_every_steps) or self.step >= cfg.steps:
+                self._log_row()
+            if _crossed(self.step, k, cfg.checkpoint_every_steps) or self.step >= cfg.steps:
+                self._checkpoint()
+            if self.bar is not None:
+                self.bar.update(self.step, self.last)
+
+    def _start(self):
+        """Reset the training env and store the reset; on resume, refill the replay (not counted)."""
+        obs, _ = self.env.reset_tensor(seed=self.env_seed)
+        self.replay.add(obs)
+        if self.step == 0:
+            return obs
+        for _ in range(math.ceil(self.cfg.update_after_steps / self.cfg.num_envs)):
+            action = self._random_action()
+            obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
+            self.replay.add(obs, action, reward, terminated, truncated)
+        return obs
+
+    def _act(self, obs) -> torch.Tensor:
+        if self.step < self.cfg.random_steps:
+            return self._random_action()
+        return self.agent.act(obs, deterministic=False)
+
+    def _random_action(self) -> torch.Tensor:
+        shape = (self.cfg.num_envs, self.env.single_action_space.shape[0])
+        u = torch.rand(shape, generator=self.action_gen, device=self.device)
+        return u * 2 - 1  # uniform on [-1, 1]^A
+
+    def _update(self, n: int) -> None:
+        for _ in range(n):
+            batch = self.replay.sample(self.agent_cfg.batch_size)
+            metrics = self.agent.update(batch, self.updates, buffer=self.replay)
+            self.updates += 1
+            bad = {key: v for key, v in metrics.items() if not math.isfinite(v)}
+            if bad:
+                self._log_row()
+                raise TrainingDivergedError(
+                    f"non-finite loss at step {self.step} (update {self.updates}): {bad}; the run stopped "
+                    f"and kept its last checkpoint in {self.out / CHECKPOINT_FILE} (lower the learning "
+                    "rates via --set agent.critic_lr=..., or check the rewards)"
+                )
+            self._record(metrics)
+
+    def _track_episodes(self, reward, terminated, truncated) -> None:
+        # Rows that ended last step were reset by this one (NEXT_STEP autoreset): not a transition.
+        live = ~self.reset_rows
+        self.ep_return += torch.where(live, reward.to(self.ep_return.dtype), 0.0)
+        self.ep_length += live.long()
+        done = terminated | truncated
+        self.reset_rows = done
+        if bool(done.any()):
+            for value in self.ep_return[done].tolist():
+                self.pending.setdefault("train/episode_return", []).append(value)
+            for value in self.ep_length[done].tolist():
+                self.pending.setdefault("train/episode_length", []).append(float(value))
+            self.ep_return[done], self.ep_length[done] = 0.0, 0
+
+    @torch.no_grad()
+    def _evaluate(self) -> dict[str, float]:
+        """``eval_episodes`` deterministic episodes in parallel, one per eval env (module docstring)."""
+        env, n = self.eval_env, self.cfg.eval_episodes
+        obs, _ = env.reset_tensor(seed=self.cfg.seed + EVAL_SEED_OFFSET)
+        ret = torch.zeros(n, dtype=torch.float64)
+        arrivals, length = torch.zeros(n), torch.zeros(n)
+        collided, running = torch.zeros(n, dtype=torch.bool), torch.ones(n, dtype=torch.bool)
+        while bool(running.any()):
+            obs, reward, terminated, truncated, info = env.step_tensor(
+                self.agent.act(obs, deterministic=True)
+            )
+            event = torch.as_tensor(np.asarray(info["event"] == "arrived"))
+            ret += torch.where(running, reward.cpu().double(), 0.0)
+            arrivals += (running & event).float()
+            length += running.float()
+            collided |= running & torch.as_tensor(np.asarray(info["event"] == "collided"))
+            running &= ~(terminated | truncated).cpu()
+        return {
+            "eval/return": float(ret.mean()),
+            "eval/success": float((arrivals > 0).float().mean()),
+            "eval/arrivals": float(arrivals.mean()),
+            "eval/collision": float(collided.float().mean()),
+            "eval/length": float(length.mean()),
+        }
+
+    # ------------------------------------------------------------------ logs and checkpoints
+    def _record(self, metrics: Mapping[str, float]) -> None:
+        for key, value in metrics.items():
+            self.pending.setdefault(key, []).append(float(value))
+
+    def _log_row(self) -> None:
+        now = time.perf_counter()
+        row = {key: float(np.mean(v)) for key, v in self.pending.items() if v}
+        if "train/episode_return" in self.pending:
+            row["train/episodes"] = float(len(self.pending["train/episode_return"]))
+        self.pending = {}
+        self.elapsed_s = self.elapsed_at_start + (now - self.t_start)
+        speed = (self.step - self.step_row) / max(now - self.t_row, 1e-9)
+        self.t_row, self.step_row = now, self.step
+        self.csv.write({"step": self.step, "time_s": round(self.elapsed_s, 3), "steps_per_s": speed, **row})
+        self.csv_rows = self.csv.rows
+        if self.tb is not None:
+            for key, value in {"perf/steps_per_s": speed, **row}.items():
+                self.tb.add_scalar(key, value, self.step)
+        self.last.update(row)
+        if self.logger is not None:
+            self.logger(self.step, {"steps_per_s": speed, **row})
+
+    def _checkpoint(self) -> None:
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "config": config_dict(self.cfg),
+            "step": self.step,
+            "updates": self.updates,
+            "csv_rows": self.csv_rows,
+            "elapsed_s": self.elapsed_s,
+            "agent": self.agent.state_dict(),
+            "pose_dim": self.agent.pose_dim,
+            "action_dim": self.agent.action_dim,
+            "rng": {
+                "torch": torch.get_rng_state(),
+                "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+                "numpy": np.random.get_state(),  # noqa: NPY002
+                "python": random.getstate(),
+                "actions": self.action_gen.get_state(),
+                "replay": self.replay.generator.get_state(),
+            },
+            "env_seed": self.env_seed,
+            "last_metrics": self.last,
+        }
+        write_checkpoint(self.out, state)
+
+    def _restore(self, state: dict) -> None:
+        self.agent.load_state_dict(state["agent"])
+        self.step, self.updates = int(state["step"]), int(state["updates"])
+        self.csv_rows, self.elapsed_s = int(state["csv_rows"]), float(state["elapsed_s"])
+        rng = state["rng"]
+        torch.set_rng_state(rng["torch"])
+        if rng.get("cuda") is not None and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(rng["cuda"])
+        np.random.set_state(rng["numpy"])  # noqa: NPY002
+        random.setstate(rng["python"])
+        self.action_gen.set_state(rng["actions"].cpu())
+        self.replay.generator.set_state(rng["replay"].cpu())
+        # A fresh start for the refilled replay (module docstring), different from the first run's.
+        self.env_seed = self.cfg.seed + RESUME_SEED_STRIDE * (1 + self.step)
+        self.last = dict(state.get("last_metrics", {}))
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "step": self.step,
+            "updates": self.updates,
+            "time_s": self.elapsed_s,
+            "out_dir": str(self.out),
+            "metrics": dict(self.last),
+        }
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        self.csv.close()
+        if self.tb is not None:
+            self.tb.close()
+        self.env.close()
+        self.eval_env.close()
+
+
+def _crossed(step: int, k: int, every: int) -> bool:
+    """True when the vector step that ended at ``step`` (adding ``k``) reached a multiple of ``every``."""
+    return step // every > (step - k) // every
