@@ -91,7 +91,9 @@ class AgentConfig:
         log_std_min, log_std_max: the actor's log σ bounds *(CURL: −10, 2)*.
         contrastive_weight: weight of the contrastive loss in the summed encoder loss *(CURL: 1)*.
         range_beams: length of the range-sensor vector of the ``state`` input *(ref code: 20)*; 0 gives a
-            pose-only state.
+            pose-only state. The env must match: ``range_sensor=True`` (20 beams by default).
+        range_max_m: m, the ``state`` input's ranges are divided by it before the networks, so beams in
+            [0.5, 10] m reach them in [0.05, 1] *(ours; the range sensor's ``max_m``, ref code: 10)*.
         channels_last: convolutions in ``channels_last`` memory format *(ours, SPEC §10)*.
     """
 
@@ -126,6 +128,7 @@ class AgentConfig:
     log_std_max: float = 2.0
     contrastive_weight: float = 1.0
     range_beams: int = 20
+    range_max_m: float = 10.0
     channels_last: bool = True
 
     def __post_init__(self) -> None:
@@ -149,7 +152,7 @@ class AgentConfig:
             or self.range_beams < 0
         ):
             raise ConfigError(f"AgentConfig.range_beams={self.range_beams!r} must be an integer >= 0")
-        for name in ("init_temperature", "alpha_lr", "actor_lr", "critic_lr", "encoder_lr"):
+        for name in ("init_temperature", "alpha_lr", "actor_lr", "critic_lr", "encoder_lr", "range_max_m"):
             check_positive(f"AgentConfig.{name}", getattr(self, name))
         for name in ("discount", "alpha_beta1", "actor_beta1", "critic_beta1", "critic_tau", "encoder_tau"):
             value = getattr(self, name)

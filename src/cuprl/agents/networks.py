@@ -103,20 +103,27 @@ class PixelEncoder(nn.Module):
 
 
 class IdentityEncoder(nn.Module):
-    """The state-only encoder: the input vector passes through unchanged (``sac`` baseline).
+    """The state-only encoder: the input vector times a constant, no parameters (``sac`` baseline).
+
+    Args:
+        state_dim: length of the input vector.
+        scale: constant factor applied to the input, e.g. ``1 / max_m`` to bring range-sensor beams in
+            metres to (0, 1] (the pixel encoders likewise scale uint8 to [0, 1]).
 
     Input: (B, state_dim) float (e.g. the 20 range-sensor beams); ``flat_dim = feature_dim = state_dim``.
     """
 
     is_pixel = False
 
-    def __init__(self, state_dim: int) -> None:
+    def __init__(self, state_dim: int, scale: float = 1.0) -> None:
         super().__init__()
         self.flat_dim = self.feature_dim = int(state_dim)
+        self.scale = float(scale)
         self.head = nn.Identity()
 
     def forward_conv(self, obs: Tensor) -> Tensor:
-        return obs.to(torch.float32).reshape(obs.shape[0], -1)
+        """(B, state_dim) → (B, state_dim) float32, scaled."""
+        return obs.to(torch.float32).reshape(obs.shape[0], -1) * self.scale
 
     def forward(self, obs: Tensor) -> Tensor:
         return self.forward_conv(obs)

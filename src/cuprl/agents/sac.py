@@ -151,7 +151,8 @@ class Agent:
     def _build_networks(self) -> None:
         cfg, p, a = self.cfg, self.pose_dim, self.action_dim
         if cfg.policy_input == "state":
-            encoder: nn.Module = IdentityEncoder(cfg.range_beams)
+            # Ranges in metres, scaled to (0, 1] as the pixel encoders scale uint8 frames.
+            encoder: nn.Module = IdentityEncoder(cfg.range_beams, scale=1.0 / cfg.range_max_m)
         else:
             encoder = self._make_encoder(cfg.in_channels)
         self.critic = Critic(encoder, p, a, cfg.hidden_dim)
@@ -227,7 +228,8 @@ class Agent:
             obs: a mapping (or an object with attributes, e.g. ``TensorObs``) holding ``pose`` (B, P) and
                 the policy input only: ``rgb`` (B, 3k, H, W) uint8 for RGB policies — ``depth`` is never
                 read, so ``cuprl`` acts from RGB and pose alone (paper §5) —, ``depth`` (B, k, H, W)
-                uint8 for depth policies, ``ranges`` (B, R) float for ``sac``.
+                uint8 for depth policies, ``ranges`` (B, R) float metres for ``sac`` (the env's
+                ``range_sensor=True`` observation; scaled by ``1 / range_max_m`` inside the networks).
             deterministic: tanh(μ) (evaluation) instead of a sample drawn from the agent's generator.
 
         Returns:
@@ -256,7 +258,13 @@ class Agent:
                 return torch.zeros(batch, 0, device=self.device)
             kind = "ranges"
         key = f"next_{kind}" if next_obs else kind
-        return self._tensor(_get(source, key), key)
+        x = self._tensor(_get(source, key), key)
+        if kind == "ranges" and (x.dim() != 2 or x.shape[1] != self.cfg.range_beams):
+            raise ValueError(
+                f"'{key}' has shape {tuple(x.shape)}; this agent expects (B, {self.cfg.range_beams}) "
+                "(AgentConfig.range_beams, the env's range-sensor beams)"
+            )
+        return x
 
     # ------------------------------------------------------------------ learning
     def update(self, batch: Any, step: int, buffer: Any | None = None) -> dict[str, float]:

@@ -23,6 +23,7 @@ def benchmark_sample(
     repeats: int = 30,
     episode_steps: int = 1000,
     seed: int = 0,
+    ranges_dim: int = 0,
 ) -> dict[str, Any]:
     """Fill a buffer to capacity through :meth:`ReplayBuffer.add`, then time sampling and updates.
 
@@ -34,6 +35,7 @@ def benchmark_sample(
         device: where the buffer lives.
         repeats: timed samples (after two warm-up calls).
         episode_steps: episode length while filling (truncated every so many steps; paper: 1000).
+        ranges_dim: beams of a stored range-sensor vector (20 for the state-based ``sac``; 0: none).
 
     Returns:
         ``sample_ms`` (median of ``repeats`` calls reusing the previous batch's frame memory via
@@ -43,19 +45,29 @@ def benchmark_sample(
     """
     cfg = cfg if cfg is not None else ReplayConfig()
     device = torch.device(device)
-    buf = ReplayBuffer(cfg, image_hw, pose_dim=4, action_dim=3, num_envs=num_envs, device=device, seed=seed)
+    buf = ReplayBuffer(
+        cfg,
+        image_hw,
+        pose_dim=4,
+        action_dim=3,
+        num_envs=num_envs,
+        device=device,
+        seed=seed,
+        ranges_dim=ranges_dim,
+    )
     gen = torch.Generator(device=device).manual_seed(seed)
     h, w = image_hw
     pool = 8  # distinct frames cycled while filling (content does not change the gather's cost)
     rgb = torch.randint(0, 256, (pool, num_envs, 3, h, w), dtype=torch.uint8, device=device, generator=gen)
     depth = torch.randint(0, 256, (pool, num_envs, 1, h, w), dtype=torch.uint8, device=device, generator=gen)
     pose = torch.randn(num_envs, 4, device=device, generator=gen)
+    ranges = torch.rand(num_envs, ranges_dim, device=device, generator=gen) * 10
     action = torch.rand(num_envs, 3, device=device, generator=gen) * 2 - 1
     reward = torch.randn(num_envs, device=device, generator=gen)
     no = torch.zeros(num_envs, dtype=torch.bool, device=device)
 
     def obs(i: int) -> dict[str, torch.Tensor]:
-        return {"rgb_frame": rgb[i % pool], "depth_frame": depth[i % pool], "pose": pose}
+        return {"rgb_frame": rgb[i % pool], "depth_frame": depth[i % pool], "pose": pose, "ranges": ranges}
 
     buf.add(obs(0))
     steps = buf.capacity_per_env

@@ -13,6 +13,10 @@ Feeding it from the native vector env (Gymnasium next-step autoreset)::
         td_abs = combine_td_errors(td1, td2)         # the critic update's |δ|
         buffer.update_priorities(batch.indices, td_abs, batch.sampled_at)
 
+An env with the range sensor (``range_sensor=True``) also has its ``ranges`` vector stored per
+transition, like the pose; an env without a camera (``camera=False``) needs ``store_rgb=False,
+store_depth=False``, and its buffer holds vectors only.
+
 Rows that ended on the previous ``add`` are this step's reset rows; the buffer infers it (pass
 ``episode_start`` to override). Their slot starts an episode and holds no transition, so no transition
 spans an autoreset; a terminal or truncated step's observation is the true final one.
@@ -55,7 +59,8 @@ class ReplayConfig:
         eps: ε of p = |δ| + ε (ours: 1e-6).
         frame_stack: frames per stacked observation, k (paper: 3); must match the env's.
         store_rgb, store_depth: keep RGB / depth frames (ours: both; switch off what the algorithm never
-            reads, e.g. RGB for the depth-only baselines: 30 KB of 40 KB per transition at 100 x 100).
+            reads, e.g. RGB for the depth-only baselines: 30 KB of 40 KB per transition at 100 x 100;
+            both off for an env without a camera and for the state-based ``sac``).
     """
 
     capacity: int = 100_000
@@ -106,6 +111,8 @@ class ReplayBatch:
         indices: (B,) int64 flat storage indices, for :meth:`ReplayBuffer.update_priorities`.
         sampled_at: the buffer's env-step count when sampled (lets late priority updates skip
             transitions overwritten since).
+        ranges, next_ranges: (B, R) float32 m range-sensor vectors of the observation and the next one,
+            or None for a buffer without them (``ranges_dim=0``).
     """
 
     rgb_frames: Tensor | None
@@ -119,6 +126,8 @@ class ReplayBatch:
     weights: Tensor
     indices: Tensor
     sampled_at: int
+    ranges: Tensor | None = None
+    next_ranges: Tensor | None = None
 
     @property
     def frame_stack(self) -> int:
@@ -150,21 +159,33 @@ class ReplayBatch:
 
 
 def bytes_needed(
-    cfg: ReplayConfig, image_hw: tuple[int, int], pose_dim: int, action_dim: int = 3, num_envs: int = 1
+    cfg: ReplayConfig,
+    image_hw: tuple[int, int],
+    pose_dim: int,
+    action_dim: int = 3,
+    num_envs: int = 1,
+    ranges_dim: int = 0,
 ) -> int:
     """Bytes a :class:`ReplayBuffer` with these settings allocates (storage + sampler)."""
     c = capacity_per_env(cfg.capacity, num_envs)
-    store = storage_bytes(c, num_envs, image_hw, pose_dim, action_dim, cfg.store_rgb, cfg.store_depth)
+    store = storage_bytes(
+        c, num_envs, image_hw, pose_dim, action_dim, cfg.store_rgb, cfg.store_depth, ranges_dim
+    )
     sampler = PrioritizedSampler if cfg.prioritized else UniformSampler
     return store + sampler.bytes_needed(c * num_envs)
 
 
 def bytes_per_transition(
-    cfg: ReplayConfig, image_hw: tuple[int, int], pose_dim: int, action_dim: int = 3, num_envs: int = 1
+    cfg: ReplayConfig,
+    image_hw: tuple[int, int],
+    pose_dim: int,
+    action_dim: int = 3,
+    num_envs: int = 1,
+    ranges_dim: int = 0,
 ) -> float:
     """:func:`bytes_needed` per stored transition (per slot of the ring)."""
     c = capacity_per_env(cfg.capacity, num_envs)
-    return bytes_needed(cfg, image_hw, pose_dim, action_dim, num_envs) / (c * num_envs)
+    return bytes_needed(cfg, image_hw, pose_dim, action_dim, num_envs, ranges_dim) / (c * num_envs)
 
 
 class ReplayBuffer:
@@ -172,15 +193,16 @@ class ReplayBuffer:
 
     Args:
         cfg: the settings.
-        image_hw: (H, W) of the env's frames.
+        image_hw: (H, W) of the env's frames (unused, e.g. (0, 0), when no frames are stored).
         pose_dim: P, length of the pose vector. action_dim: A.
         num_envs: N, envs writing one row each per :meth:`add`.
         device: where storage, sampling and batches live ("cpu", "cuda", ...).
         seed: seeds the buffer's own generator (``None``: nondeterministic).
+        ranges_dim: R, beams of the env's ``ranges`` vector, stored per transition (0: none).
 
     Raises:
         ConfigError: if the buffer cannot fit in the memory available on ``device`` (checked before
-            allocating), or a ring per env too short for a stack.
+            allocating), a ring per env too short for a stack, or frames to store without an image size.
     """
 
     def __init__(
@@ -192,16 +214,25 @@ class ReplayBuffer:
         num_envs: int = 1,
         device: torch.device | str = "cpu",
         seed: int | None = None,
+        ranges_dim: int = 0,
     ) -> None:
         if not isinstance(cfg, ReplayConfig):
             raise ConfigError(f"cfg must be a ReplayConfig, got {type(cfg).__name__}")
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ConfigError(f"num_envs={num_envs!r} must be an integer >= 1")
+        if not isinstance(ranges_dim, int) or isinstance(ranges_dim, bool) or ranges_dim < 0:
+            raise ConfigError(f"ranges_dim={ranges_dim!r} must be an integer >= 0 (0: no range vector)")
         self.cfg = cfg
         self.device = torch.device(device)
         self.num_envs = num_envs
         self.image_hw = (int(image_hw[0]), int(image_hw[1]))
+        if (cfg.store_rgb or cfg.store_depth) and min(self.image_hw) < 1:
+            raise ConfigError(
+                f"image_hw={self.image_hw} but ReplayConfig stores frames (store_rgb={cfg.store_rgb}, "
+                f"store_depth={cfg.store_depth}): give the env's frame size or switch both off"
+            )
         self.pose_dim, self.action_dim = int(pose_dim), int(action_dim)
+        self.ranges_dim = ranges_dim
         c = capacity_per_env(cfg.capacity, num_envs)
         if c <= cfg.frame_stack:
             raise ConfigError(
@@ -219,6 +250,7 @@ class ReplayBuffer:
             cfg.store_depth,
             cfg.frame_stack,
             self.device,
+            self.ranges_dim,
         )
         if cfg.prioritized:
             self.sampler: UniformSampler | PrioritizedSampler = PrioritizedSampler(
@@ -239,17 +271,32 @@ class ReplayBuffer:
     ) -> ReplayBuffer:
         """A buffer shaped for a :class:`~cuprl.envs.huauv_nav.HUAUVNavVectorEnv` (on its device).
 
+        Stores the env's ``ranges`` vector when its observation has one. An env without a camera (no
+        ``rgb`` / ``depth`` in its observation space) gets a buffer of vectors only; its frame stack is
+        not checked, since it stacks nothing.
+
         Raises:
-            ConfigError: ``cfg.frame_stack`` differs from the env's.
+            ConfigError: ``cfg.frame_stack`` differs from the env's, or frames to store from an env
+                without a camera.
         """
         base = getattr(env, "unwrapped", env)
         obs_space = base.single_observation_space
-        k_env, h, w = obs_space["depth"].shape
-        if k_env != cfg.frame_stack:
+        keys = set(obs_space.keys())  # (``in`` on a gymnasium Dict tests membership of a sample)
+        if "depth" in keys or "rgb" in keys:
+            k_env, h, w = obs_space["depth"].shape if "depth" in keys else obs_space["rgb"].shape
+            k_env = k_env if "depth" in keys else k_env // 3
+            if k_env != cfg.frame_stack:
+                raise ConfigError(
+                    f"ReplayConfig.frame_stack={cfg.frame_stack} but the env stacks {k_env} frames; set "
+                    "both to the same value"
+                )
+        elif cfg.store_rgb or cfg.store_depth:
             raise ConfigError(
-                f"ReplayConfig.frame_stack={cfg.frame_stack} but the env stacks {k_env} frames; set both "
-                "to the same value"
+                f"ReplayConfig has store_rgb={cfg.store_rgb}, store_depth={cfg.store_depth} but the env "
+                "has no camera (camera=False): set store_rgb=False and store_depth=False"
             )
+        else:
+            h = w = 0
         return cls(
             cfg,
             (h, w),
@@ -258,6 +305,7 @@ class ReplayBuffer:
             base.num_envs,
             device if device is not None else getattr(base, "device", "cpu"),
             seed,
+            ranges_dim=obs_space["ranges"].shape[0] if "ranges" in keys else 0,
         )
 
     # ------------------------------------------------------------------ sizes
@@ -268,7 +316,9 @@ class ReplayBuffer:
     @property
     def bytes_per_transition(self) -> float:
         """Bytes this buffer holds per stored transition (storage and sampler)."""
-        return bytes_per_transition(self.cfg, self.image_hw, self.pose_dim, self.action_dim, self.num_envs)
+        return bytes_per_transition(
+            self.cfg, self.image_hw, self.pose_dim, self.action_dim, self.num_envs, self.ranges_dim
+        )
 
     def __len__(self) -> int:
         """Number of valid transitions: complete stacks, none spanning an episode start."""
@@ -276,8 +326,12 @@ class ReplayBuffer:
 
     def _check_memory(self, c: int) -> None:
         cfg = self.cfg
-        needed = bytes_needed(cfg, self.image_hw, self.pose_dim, self.action_dim, self.num_envs)
-        parts = slot_bytes(self.image_hw, self.pose_dim, self.action_dim, cfg.store_rgb, cfg.store_depth)
+        needed = bytes_needed(
+            cfg, self.image_hw, self.pose_dim, self.action_dim, self.num_envs, self.ranges_dim
+        )
+        parts = slot_bytes(
+            self.image_hw, self.pose_dim, self.action_dim, cfg.store_rgb, cfg.store_depth, self.ranges_dim
+        )
         per = needed / (c * self.num_envs)
         detail = ", ".join(f"{k} {v} B" for k, v in parts.items() if v)
         check_fits(
@@ -302,8 +356,9 @@ class ReplayBuffer:
 
         Args:
             obs: the env's observation: a :class:`~cuprl.envs.huauv_nav.TensorObs` (``rgb_frame``
-                (N, 3, H, W), ``depth_frame`` (N, 1, H, W) or (N, H, W), ``pose`` (N, P)), or a mapping
-                with those keys, or with the stacked ``rgb`` / ``depth`` (the newest frame is taken).
+                (N, 3, H, W), ``depth_frame`` (N, 1, H, W) or (N, H, W), ``pose`` (N, P), ``ranges``
+                (N, R) when the buffer stores them), or a mapping with those keys, or with the stacked
+                ``rgb`` / ``depth`` (the newest frame is taken). Frames are read only when stored.
             action, reward, terminated, truncated: the step's (N, A), (N,), (N,), (N,); all omitted for
                 the observation of ``reset`` (every row then starts an episode).
             episode_start: (N,) bool rows whose observation starts an episode. Default: all rows after a
@@ -332,11 +387,12 @@ class ReplayBuffer:
                 "the first add() must be the observation of a reset (every row an episode start): call "
                 "add(obs) after env.reset_tensor()"
             )
-        rgb, depth, pose = self._frames(obs)
+        rgb, depth, pose, ranges = self._frames(obs)
         fields = {
             "rgb": rgb,
             "depth": depth,
             "pose": pose,
+            "ranges": ranges,
             "action": self._check(action, (n, self.action_dim), "action").to(torch.float32),
             "reward": self._check(reward, (n,), "reward").to(torch.float32),
             "terminated": self._check(terminated, (n,), "terminated").to(torch.bool),
@@ -344,8 +400,9 @@ class ReplayBuffer:
         }
         self.writer.write(self.storage, self.sampler, fields, start)
 
-    def _frames(self, obs: Any) -> tuple[Tensor | None, Tensor | None, Tensor]:
-        """The newest RGB frame (N, 3, H, W), depth frame (N, H, W) and pose (N, P) of ``obs``."""
+    def _frames(self, obs: Any) -> tuple[Tensor | None, Tensor | None, Tensor, Tensor | None]:
+        """The newest RGB frame (N, 3, H, W), depth frame (N, H, W), pose (N, P) and ranges (N, R) of
+        ``obs``; None for what the buffer does not store."""
 
         def get(key: str) -> Any:
             return obs.get(key) if isinstance(obs, Mapping) else getattr(obs, key, None)
@@ -372,7 +429,16 @@ class ReplayBuffer:
         pose = get("pose")
         if pose is None:
             raise ValueError("the observation has no 'pose'")
-        return rgb, depth, self._check(pose, (n, self.pose_dim), "pose").to(torch.float32)
+        ranges = None
+        if self.ranges_dim:
+            ranges = get("ranges")
+            if ranges is None:
+                raise ValueError(
+                    f"this buffer stores {self.ranges_dim} range beams but the observation has no "
+                    "'ranges': build the env with range_sensor=True or the buffer with ranges_dim=0"
+                )
+            ranges = self._check(ranges, (n, self.ranges_dim), "ranges").to(torch.float32)
+        return rgb, depth, self._check(pose, (n, self.pose_dim), "pose").to(torch.float32), ranges
 
     def _check(self, x: Any, shape: tuple[int, ...], name: str, dtype: torch.dtype | None = None) -> Tensor:
         t = torch.as_tensor(x, device=self.device)
@@ -426,6 +492,7 @@ class ReplayBuffer:
             out_rgb, out_depth = out.rgb_frames, out.depth_frames
         rgb, depth = st.gather_frames(positions, env, out_rgb, out_depth)
         prev = positions[:, -2]
+        ranges = st.ranges
         return ReplayBatch(
             rgb_frames=rgb,
             depth_frames=depth,
@@ -438,6 +505,8 @@ class ReplayBuffer:
             weights=weights,
             indices=indices,
             sampled_at=self.writer.steps,
+            ranges=None if ranges is None else ranges[prev, env],
+            next_ranges=None if ranges is None else ranges[pos, env],
         )
 
     def locate(self, indices: Tensor) -> tuple[Tensor, Tensor]:
@@ -502,4 +571,4 @@ class ReplayBuffer:
         self.generator.set_state(state["generator"].cpu())
 
     def _shape(self) -> tuple[int, ...]:
-        return (self.num_envs, *self.image_hw, self.pose_dim, self.action_dim)
+        return (self.num_envs, *self.image_hw, self.pose_dim, self.action_dim, self.ranges_dim)

@@ -10,6 +10,8 @@ Slot ``(p, i)`` holds what env i's step produced:
 - ``rgb`` (C, N, 3, H, W) uint8 and ``depth`` (C, N, H, W) uint8: the **newest single frame** of the
   observation o_p (each frame stored once; either may be switched off).
 - ``pose`` (C, N, P) float32: the pose vector of o_p.
+- ``ranges`` (C, N, R) float32: the range-sensor vector of o_p, for envs with the range sensor (R = 0:
+  not stored). Like the pose it is one vector per observation, never stacked.
 - ``start`` (C, N) bool: o_p is the first observation of an episode (a reset).
 - ``action`` (C, N, A) float32, ``reward`` (C, N) float32, ``terminated`` / ``truncated`` (C, N) bool:
   the step that *produced* o_p from o_{p-1}. Meaningless where ``start`` is set (a reset ignores the
@@ -35,7 +37,12 @@ _MEMINFO = Path("/proc/meminfo")
 
 
 def slot_bytes(
-    image_hw: tuple[int, int], pose_dim: int, action_dim: int, store_rgb: bool, store_depth: bool
+    image_hw: tuple[int, int],
+    pose_dim: int,
+    action_dim: int,
+    store_rgb: bool,
+    store_depth: bool,
+    ranges_dim: int = 0,
 ) -> dict[str, int]:
     """Bytes one slot (one env step of one env) takes in :class:`FrameStorage`, per field."""
     h, w = image_hw
@@ -43,6 +50,7 @@ def slot_bytes(
         "rgb": 3 * h * w if store_rgb else 0,
         "depth": h * w if store_depth else 0,
         "pose": 4 * pose_dim,
+        "ranges": 4 * ranges_dim,
         "action": 4 * action_dim,
         "reward": 4,
         "flags": 3,  # start, terminated, truncated
@@ -105,6 +113,7 @@ class FrameStorage:
         store_rgb, store_depth: keep RGB / depth frames (off saves 3HW / HW bytes per slot).
         frame_stack: k, frames per stacked observation (paper: 3).
         device: where every tensor lives.
+        ranges_dim: R, beams of the range-sensor vector (0: none stored).
     """
 
     def __init__(
@@ -118,6 +127,7 @@ class FrameStorage:
         store_depth: bool,
         frame_stack: int,
         device: torch.device | str = "cpu",
+        ranges_dim: int = 0,
     ) -> None:
         if capacity_per_env <= frame_stack:
             raise ConfigError(
@@ -128,6 +138,7 @@ class FrameStorage:
         self.num_envs = n = int(num_envs)
         self.image_hw = h, w = tuple(int(x) for x in image_hw)
         self.pose_dim, self.action_dim = int(pose_dim), int(action_dim)
+        self.ranges_dim = int(ranges_dim)
         self.frame_stack = int(frame_stack)
         self.device = torch.device(device)
         u8, f32, b = torch.uint8, torch.float32, torch.bool
@@ -135,6 +146,7 @@ class FrameStorage:
         self.rgb = torch.zeros((c, n, 3, h, w), dtype=u8, device=device) if store_rgb else None
         self.depth = torch.zeros((c, n, h, w), dtype=u8, device=device) if store_depth else None
         self.pose = torch.zeros((c, n, self.pose_dim), dtype=f32, device=device)
+        self.ranges = torch.zeros((c, n, self.ranges_dim), dtype=f32, device=device) if ranges_dim else None
         self.action = torch.zeros((c, n, self.action_dim), dtype=f32, device=device)
         self.reward = torch.zeros((c, n), dtype=f32, device=device)
         self.terminated = torch.zeros((c, n), dtype=b, device=device)
@@ -153,6 +165,7 @@ class FrameStorage:
         terminated: Tensor,
         truncated: Tensor,
         start: Tensor,
+        ranges: Tensor | None = None,
     ) -> None:
         """Write row ``pos`` for all N envs. Shapes as the fields without the leading C."""
         if self.rgb is not None:
@@ -160,6 +173,8 @@ class FrameStorage:
         if self.depth is not None:
             self.depth[pos].copy_(depth)
         self.pose[pos].copy_(pose)
+        if self.ranges is not None:
+            self.ranges[pos].copy_(ranges)
         self.action[pos].copy_(action)
         self.reward[pos].copy_(reward)
         self.terminated[pos].copy_(terminated)
@@ -216,7 +231,7 @@ class FrameStorage:
 
     # ------------------------------------------------------------------ bookkeeping
     def _fields(self) -> dict[str, Tensor]:
-        names = ("rgb", "depth", "pose", "action", "reward", "terminated", "truncated", "start")
+        names = ("rgb", "depth", "pose", "ranges", "action", "reward", "terminated", "truncated", "start")
         return {name: getattr(self, name) for name in names if getattr(self, name) is not None}
 
     @property
@@ -238,7 +253,7 @@ class FrameStorage:
         if set(state) != set(mine):
             raise CheckpointError(
                 f"replay storage fields {sorted(state)} do not match this buffer's {sorted(mine)} "
-                "(store_rgb / store_depth differ?)"
+                "(store_rgb / store_depth or the range sensor differ?)"
             )
         for name, dst in mine.items():
             src = state[name]
@@ -259,9 +274,10 @@ def storage_bytes(
     action_dim: int,
     store_rgb: bool,
     store_depth: bool,
+    ranges_dim: int = 0,
 ) -> int:
     """Bytes a :class:`FrameStorage` of this shape allocates."""
-    per_slot = sum(slot_bytes(image_hw, pose_dim, action_dim, store_rgb, store_depth).values())
+    per_slot = sum(slot_bytes(image_hw, pose_dim, action_dim, store_rgb, store_depth, ranges_dim).values())
     return int(capacity_per_env) * int(num_envs) * per_slot
 
 

@@ -25,6 +25,7 @@ from cuprl.sim import dynamics, rng, task
 from cuprl.sim.camera import Camera, CameraConfig, Frames, encode_depth
 from cuprl.sim.dynamics import BodyState, DynamicsConfig
 from cuprl.sim.randomization import Appearance, RandomizationConfig, add_camera_noise, sample_appearance
+from cuprl.sim.range_sensor import RangeSensor, RangeSensorConfig
 from cuprl.sim.stereo import StereoConfig, StereoDepth
 from cuprl.sim.task import TaskConfig
 from cuprl.sim.world import World, load_world
@@ -50,6 +51,11 @@ class SimConfig:
             depth) or ``"stereo"`` (estimated from a rendered stereo pair with OpenCV StereoSGBM, SPEC
             §5.4; needs ``pip install 'cuprl[stereo]'``; much slower).
         stereo: the stereo pair and matcher, used when ``depth_source == "stereo"``.
+        camera_enabled: render the camera at all (default). False: no RGB or depth is rendered
+            (``StepResult.frames`` is None), for state-only agents; stereo depth, appearance
+            randomization and camera noise then have nothing to act on and must be off (ours).
+        range_sensor: the horizontal range sensor (SPEC §4, ref code); ``range_sensor.enabled`` adds
+            ``StepResult.ranges``.
         compile: render under ``torch.compile`` (several times faster in steady state; tens of seconds
             to build per batch size; off for tests and short runs).
     """
@@ -63,6 +69,8 @@ class SimConfig:
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     depth_source: str = "render"
     stereo: StereoConfig = field(default_factory=StereoConfig)
+    camera_enabled: bool = True
+    range_sensor: RangeSensorConfig = field(default_factory=RangeSensorConfig)
     compile: bool = False
 
     def __post_init__(self) -> None:
@@ -72,6 +80,7 @@ class SimConfig:
             ("task", TaskConfig),
             ("randomization", RandomizationConfig),
             ("stereo", StereoConfig),
+            ("range_sensor", RangeSensorConfig),
         )
         for name, kind in nested:
             if not isinstance(getattr(self, name), kind):
@@ -86,10 +95,29 @@ class SimConfig:
                 "SimConfig.depth_source='stereo' with camera.render_depth=False: the depth observation is "
                 "off; turn render_depth on or use depth_source='render'"
             )
+        if not isinstance(self.camera_enabled, bool):
+            raise ConfigError(f"SimConfig.camera_enabled={self.camera_enabled!r} must be true or false")
+        if not self.camera_enabled:
+            self._check_camera_off()
         check_positive("ctrl_dt_s", self.ctrl_dt_s)
         if not isinstance(self.max_episode_steps, int) or self.max_episode_steps < 1:
             raise ConfigError(f"max_episode_steps={self.max_episode_steps!r} must be an integer >= 1")
         self.dynamics.substeps(self.ctrl_dt_s)  # raises unless ctrl_dt_s is a whole number of substeps
+
+    def _check_camera_off(self) -> None:
+        """Options that act on the camera's images conflict with ``camera_enabled=False``."""
+        clashes = []
+        if self.depth_source == "stereo":
+            clashes.append("depth_source='stereo' (use 'render')")
+        if self.randomization.enabled:
+            clashes.append("randomization.enabled=True (appearance randomization changes only the images)")
+        if self.randomization.camera_noise:
+            clashes.append("randomization.camera_noise=True")
+        if clashes:
+            raise ConfigError(
+                f"SimConfig.camera_enabled=False renders no images, but {'; '.join(clashes)} needs them: "
+                "turn those off or the camera on"
+            )
 
 
 @dataclass
@@ -138,7 +166,7 @@ class StepResult:
     """What one step (or reset) produced, per env.
 
     Attributes:
-        frames: the camera views after the step.
+        frames: the camera views after the step; None with ``SimConfig.camera_enabled=False``.
         pose: (N, pose_dim) float32 pose vector.
         reward: (N,) float32 (0 for rows that were reset).
         terminated: (N,) bool: collision, or arrival in a scenario episode.
@@ -147,9 +175,12 @@ class StepResult:
         distance: (N,) m to the goal (the goal before any respawn).
         clearance: (N,) m to the nearest obstacle or wall surface.
         reset: (N,) bool: the row was reset this call (its action was ignored).
+        ranges: (N, beams) float32 m range-sensor readings after the step
+            (:mod:`cuprl.sim.range_sensor`); (N, 0) unless ``SimConfig.range_sensor.enabled`` (a tensor
+            either way, so that results compare and select field by field).
     """
 
-    frames: Frames
+    frames: Frames | None
     pose: Tensor
     reward: Tensor
     terminated: Tensor
@@ -158,6 +189,7 @@ class StepResult:
     distance: Tensor
     clearance: Tensor
     reset: Tensor
+    ranges: Tensor
 
 
 class Simulator:
@@ -186,6 +218,11 @@ class Simulator:
             StereoDepth(self.world, cfg.camera, cfg.stereo, self.device, cfg.compile) if stereo else None
         )
         self.geometry = self.camera.geometry
+        # The camera object is built even when it is off: it holds the water and materials that the
+        # per-episode appearance (kept in the state) is drawn from; building it renders nothing.
+        self.range_sensor = (
+            RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
+        )
         # Physics stays eager: its 20 unrolled substeps take minutes to compile for a few ms of work.
         self._physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
 
@@ -314,8 +351,13 @@ class Simulator:
         n = state.num_envs
         zeros = torch.zeros(n, device=self.device)
         false = torch.zeros(n, dtype=torch.bool, device=self.device)
+        if self.range_sensor is not None:
+            ranges = self.range_sensor.read(body.pos, body.yaw)
+        else:
+            ranges = torch.zeros(n, 0, device=self.device)
         return StepResult(
             frames=frames,
+            ranges=ranges,
             pose=task.pose_vector(body.pos, body.yaw, state.goal, self.cfg.task.pose),
             reward=zeros,
             terminated=false,
@@ -326,8 +368,10 @@ class Simulator:
             reset=reset,
         )
 
-    def _sense(self, state: SimState) -> Frames:
-        """The camera's frames of every row, with sensor noise when it is on."""
+    def _sense(self, state: SimState) -> Frames | None:
+        """The camera's frames of every row, with sensor noise when it is on; None with the camera off."""
+        if not self.cfg.camera_enabled:
+            return None
         body = state.body
         frames = self.camera.render(body.pos, body.yaw, state.goal, appearance=state.appearance)
         if self.stereo is not None:

@@ -1,0 +1,131 @@
+"""The horizontal range sensor: a batched planar laser over the world's primitives (SPEC §4).
+
+An optional sensor for the state-based baselines *(ref code: the 20-beam laser of the ``sac``
+baseline)*. Each of N vehicles casts ``beams`` horizontal rays from its body centre, spread evenly
+over the field of view and centred on its heading; each beam reads the distance to the nearest
+obstacle or arena wall, clipped to the sensor's range.
+
+Beam order and angles, as ROS ``sensor_msgs/LaserScan`` (``angle_min`` to ``angle_max``,
+counter-clockwise): beam 0 points furthest to the **right**, the last beam furthest to the **left**.
+Beam i makes the angle ``-fov/2 + i * fov / (beams - 1)`` with the heading (positive: to the left,
+about +z in the ENU world frame); a single beam points straight ahead. With the default 20 beams over
+270 deg the step is 270/19 = 14.2 deg, so no beam points exactly ahead: beams 9 and 10 lie at
+-7.1 and +7.1 deg.
+
+What the beams see: the obstacles and the arena walls, never the water surface (the ref code's laser
+is a Gazebo ray sensor, which hits collision geometry only, and the surface has none), the floor (the
+beams are horizontal) or the goal marker (a visual-only model in the ref code). Over the top of the
+walls a beam sees nothing and reads ``max_m``.
+
+The rays reuse :meth:`cuprl.sim.geometry.SceneGeometry.nearest`, the camera's search; the sensor stays
+level when the camera pitches (the body has no pitch state: the vehicle flies level). The same code runs
+on CPU and CUDA and has no host synchronisation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from cuprl.errors import ConfigError
+from cuprl.sim.geometry import EPS_T, SceneGeometry
+
+
+@dataclass(frozen=True)
+class RangeSensorConfig:
+    """A planar, horizontal range sensor centred on the heading (SPEC §4).
+
+    Attributes:
+        enabled: read the sensor every step and add ``ranges`` to the observation (ours: off; on for
+            the state-based ``sac`` baseline).
+        beams: number of beams *(ref code: 20)*.
+        fov_deg: deg, angle from the first (rightmost) beam to the last (leftmost) *(ref code: 270)*.
+        min_m, max_m: m, the sensor's range *(ref code: 0.5, 10)*; closer hits read ``min_m``, farther
+            ones and misses read ``max_m``.
+    """
+
+    enabled: bool = False
+    beams: int = 20
+    fov_deg: float = 270.0
+    min_m: float = 0.5
+    max_m: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(f"RangeSensorConfig.enabled={self.enabled!r} must be true or false")
+        if not isinstance(self.beams, int) or isinstance(self.beams, bool) or not 1 <= self.beams <= 4096:
+            raise ConfigError(f"RangeSensorConfig.beams={self.beams!r} must be an integer in [1, 4096]")
+        if not isinstance(self.fov_deg, (int, float)) or not 0.0 <= self.fov_deg <= 360.0:
+            raise ConfigError(f"RangeSensorConfig.fov_deg={self.fov_deg!r} must be a number in [0, 360] deg")
+        lo, hi = self.min_m, self.max_m
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi)):
+            raise ConfigError(f"RangeSensorConfig range [{lo!r}, {hi!r}] m must be numbers")
+        if not 0.0 <= lo < hi < float("inf"):
+            raise ConfigError(
+                f"RangeSensorConfig range [min_m={lo}, max_m={hi}] m must satisfy 0 <= min_m < max_m < inf"
+            )
+
+    @property
+    def step_deg(self) -> float:
+        """deg between neighbouring beams (0 for a single beam)."""
+        return self.fov_deg / (self.beams - 1) if self.beams > 1 else 0.0
+
+    def beam_angles_rad(self) -> tuple[float, ...]:
+        """rad, each beam's angle from the heading, beam 0 first (rightmost; positive is to the left)."""
+        half = math.radians(self.fov_deg) / 2.0
+        step = math.radians(self.step_deg)
+        return tuple(-half + i * step for i in range(self.beams)) if self.beams > 1 else (0.0,)
+
+
+class RangeSensor:
+    """Reads N range sensors of one world at once.
+
+    Args:
+        geometry: the world's geometry.
+        cfg: the sensor (``cfg.enabled`` is the simulator's business; a sensor built here always reads).
+        device: where the readings are computed.
+    """
+
+    def __init__(
+        self, geometry: SceneGeometry, cfg: RangeSensorConfig, device: torch.device | str = "cpu"
+    ) -> None:
+        self.geometry = geometry
+        self.cfg = cfg
+        self.device = torch.device(device)
+        # float64 angles, then float32 components: beams symmetric about the heading stay exact mirrors.
+        angles = torch.tensor(cfg.beam_angles_rad(), dtype=torch.float64, device=self.device)
+        self.angles = angles.to(torch.float32)
+        self._cos, self._sin = angles.cos().to(torch.float32), angles.sin().to(torch.float32)
+
+    @property
+    def num_beams(self) -> int:
+        return self.cfg.beams
+
+    def read(self, pos: Tensor, yaw: Tensor) -> Tensor:
+        """The ranges of N sensors.
+
+        Args:
+            pos: (N, 3) m sensor positions (the body centres, inside the arena).
+            yaw: (N,) rad headings.
+
+        Returns:
+            (N, beams) float32 m, beam order as the module docstring, clipped to [min_m, max_m].
+        """
+        pos = pos.to(device=self.device, dtype=torch.float32)
+        yaw = yaw.to(device=self.device, dtype=torch.float32)
+        # World direction of beam i: the body-frame (cos a_i, sin a_i, 0) turned by the heading.
+        cy, sy = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
+        dx = cy * self._cos - sy * self._sin  # cos(yaw + a_i)
+        dy = sy * self._cos + cy * self._sin  # sin(yaw + a_i)
+        d = (dx, dy, torch.zeros_like(dx))
+        o = (pos[:, 0:1], pos[:, 1:2], pos[:, 2:3])  # (N, 1): one origin per sensor, shared by its beams
+        t, _ = self.geometry.nearest(o, d, self.geometry.local_origins(o), EPS_T)
+        return t.clamp(self.cfg.min_m, self.cfg.max_m)
+
+    @classmethod
+    def for_world(cls, world, cfg: RangeSensorConfig, device: torch.device | str = "cpu") -> RangeSensor:
+        """A sensor for a :class:`cuprl.sim.world.World`."""
+        return cls(SceneGeometry.from_world(world), cfg, device)
