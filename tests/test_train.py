@@ -105,3 +105,20 @@ def test_cli_train_and_resume(tmp_path, capsys):
     assert "trained 40 steps" in capsys.readouterr().out
     assert [int(r["step"]) for r in _rows(tmp_path / "cli")] == [10, 20, 30, 40]
     assert main(["train", "--resume", str(tmp_path / "none"), "--no-progress"]) == 2
+
+
+def test_tensorboard_events_and_load_agent(tmp_path):
+    from cuprl.train import load_agent
+
+    run = tmp_path / "run"
+    train(_cfg(40), run, progress=False)
+    assert list((run / "tb").glob("events.out.tfevents.*")), "no TensorBoard event file"
+    cfg, agent, step = load_agent(run, device="cpu")
+    assert (cfg.algo, step) == ("cuprl", 40)
+    saved = torch.load(run / "checkpoint.pt", weights_only=False)["agent"]
+    obs = {"pose": torch.zeros(2, 4), "rgb": torch.zeros(2, 9, 16, 16, dtype=torch.uint8)}
+    again = load_agent(run)[1]
+    assert torch.equal(agent.act(obs, deterministic=True), again.act(obs, deterministic=True))
+    assert saved.keys() == agent.state_dict().keys()
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        load_agent(tmp_path / "nowhere")

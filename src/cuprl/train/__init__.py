@@ -7,7 +7,7 @@
 """
 
 from cuprl.train.config import PRESETS, TrainConfig, config_dict, make_config, parse_value
-from cuprl.train.loop import TrainingDivergedError, train
+from cuprl.train.loop import TrainingDivergedError, evaluate_episodes, train
 from cuprl.train.rundir import load_agent, read_checkpoint
 
 __all__ = [
@@ -15,6 +15,7 @@ __all__ = [
     "TrainConfig",
     "TrainingDivergedError",
     "config_dict",
+    "evaluate_episodes",
     "load_agent",
     "make_config",
     "parse_value",

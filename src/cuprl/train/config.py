@@ -108,12 +108,29 @@ class TrainConfig:
         crop = ALGORITHMS[self.algo]["crop_size"]
         if crop is not None and "crop_size" not in over:
             over["crop_size"] = max(1, round(crop * self.image_size / 100))  # CURL: 84 of 100
-        if self.algo == "sac" and over.setdefault("range_beams", 0) != 0:
-            raise ConfigError(
-                "algo='sac' with agent.range_beams > 0 needs a range-sensor vector the env does not "
-                "provide; use agent.range_beams=0 (pose-only state)"
-            )
         return algorithm_config(self.algo, **over)
+
+    def env_kwargs(self, evaluation: bool = False) -> dict[str, Any]:
+        """The env settings of this run's training or evaluation env (``gymnasium.make_vec`` kwargs).
+
+        Image policies get the camera; the state ``sac`` gets no camera and, with ``range_beams > 0``, the
+        range sensor. With ``evaluation``, RGB policies get no depth at all (``depth=False``: the camera
+        skips it and the observation has no ``depth`` key), which shows that ``cuprl`` acts from RGB and
+        pose alone (paper §5).
+        """
+        a = self.agent_config()
+        kwargs: dict[str, Any] = {
+            "world": self.world,
+            "image_size": self.image_size,
+            "dynamics": self.dynamics,
+            "max_episode_steps": self.max_episode_steps,
+            "frame_stack": a.frame_stack,
+        }
+        if a.policy_input == "state":
+            kwargs.update(camera=False, range_sensor=a.range_beams > 0)
+        elif evaluation and a.policy_input == "rgb":
+            kwargs["depth"] = False
+        return kwargs
 
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -128,7 +145,20 @@ PRESETS: dict[str, dict[str, Any]] = {
         "max_episode_steps": 200,
         "random_steps": 50,
         "update_after_steps": 100,
-        "agent": {"hidden_dim": 64, "batch_size": 32},
+        # Small networks, and SAC settings that learn within minutes on a CPU: a low initial α that
+        # adapts fast (the paper's α = 0.1 times the entropy outweighs eq. 3's progress reward of at most
+        # 0.006 per step, so the policy stays near-random for long), and faster target tracking.
+        "agent": {
+            "hidden_dim": 128,
+            "batch_size": 64,
+            "num_conv_layers": 2,
+            "num_filters": 16,
+            "init_temperature": 0.001,
+            "alpha_lr": 1e-3,
+            "critic_tau": 0.05,
+            "actor_update_every": 1,
+            "target_update_every": 1,
+        },
     },
 }
 """``paper``: the SPEC defaults (kinematic dynamics, 100 px). ``tiny``: small images and networks for CPU

@@ -107,20 +107,16 @@ class _Run:
         self.agent_cfg = cfg.agent_config()
         k = cfg.num_envs
 
-        def make_env(n: int):
+        def make_env(n: int, evaluation: bool):
             return gymnasium.make_vec(
                 "cuprl/HUAUVNav-v0",
                 num_envs=n,
                 vectorization_mode="vector_entry_point",
-                world=cfg.world,
-                image_size=cfg.image_size,
-                dynamics=cfg.dynamics,
-                max_episode_steps=cfg.max_episode_steps,
-                frame_stack=self.agent_cfg.frame_stack,
                 device=self.device,
+                **cfg.env_kwargs(evaluation),
             )
 
-        self.env, self.eval_env = make_env(k), make_env(cfg.eval_episodes)
+        self.env, self.eval_env = make_env(k, False), make_env(cfg.eval_episodes, True)
         pose_dim = self.env.single_observation_space["pose"].shape[0]
         action_dim = self.env.single_action_space.shape[0]
         self.agent = Agent(self.agent_cfg, pose_dim, action_dim, self.device, seed=cfg.seed)
@@ -231,31 +227,10 @@ class _Run:
                 self.pending.setdefault("train/episode_length", []).append(float(value))
             self.ep_return[done], self.ep_length[done] = 0.0, 0
 
-    @torch.no_grad()
     def _evaluate(self) -> dict[str, float]:
         """``eval_episodes`` deterministic episodes in parallel, one per eval env (module docstring)."""
-        env, n = self.eval_env, self.cfg.eval_episodes
-        obs, _ = env.reset_tensor(seed=self.cfg.seed + EVAL_SEED_OFFSET)
-        ret = torch.zeros(n, dtype=torch.float64)
-        arrivals, length = torch.zeros(n), torch.zeros(n)
-        collided, running = torch.zeros(n, dtype=torch.bool), torch.ones(n, dtype=torch.bool)
-        while bool(running.any()):
-            obs, reward, terminated, truncated, info = env.step_tensor(
-                self.agent.act(obs, deterministic=True)
-            )
-            event = torch.as_tensor(np.asarray(info["event"] == "arrived"))
-            ret += torch.where(running, reward.cpu().double(), 0.0)
-            arrivals += (running & event).float()
-            length += running.float()
-            collided |= running & torch.as_tensor(np.asarray(info["event"] == "collided"))
-            running &= ~(terminated | truncated).cpu()
-        return {
-            "eval/return": float(ret.mean()),
-            "eval/success": float((arrivals > 0).float().mean()),
-            "eval/arrivals": float(arrivals.mean()),
-            "eval/collision": float(collided.float().mean()),
-            "eval/length": float(length.mean()),
-        }
+        policy = lambda obs: self.agent.act(obs, deterministic=True)
+        return evaluate_episodes(self.eval_env, policy, self.cfg.seed + EVAL_SEED_OFFSET)
 
     # ------------------------------------------------------------------ logs and checkpoints
     def _record(self, metrics: Mapping[str, float]) -> None:
@@ -337,6 +312,41 @@ class _Run:
             self.tb.close()
         self.env.close()
         self.eval_env.close()
+
+
+@torch.no_grad()
+def evaluate_episodes(env, policy: Callable[[Any], torch.Tensor], seed: int) -> dict[str, float]:
+    """One episode per env of ``env`` (a cuprl vector env), all in parallel, until each ends.
+
+    Args:
+        env: the vector env; its episodes are training episodes (the goal respawns on arrival).
+        policy: ``policy(obs) -> (N, A)`` actions in [-1, 1] for a :class:`~cuprl.envs.huauv_nav.TensorObs`.
+        seed: the reset seed (env i gets ``seed + i``).
+
+    Returns:
+        ``eval/return``, ``eval/success``, ``eval/arrivals``, ``eval/collision``, ``eval/length`` (module
+        docstring), means over the episodes.
+    """
+    obs, _ = env.reset_tensor(seed=seed)
+    n = env.num_envs
+    ret = torch.zeros(n, dtype=torch.float64)
+    arrivals, length = torch.zeros(n), torch.zeros(n)
+    collided, running = torch.zeros(n, dtype=torch.bool), torch.ones(n, dtype=torch.bool)
+    while bool(running.any()):
+        obs, reward, terminated, truncated, info = env.step_tensor(policy(obs))
+        event = np.asarray(info["event"])
+        ret += torch.where(running, reward.cpu().double(), 0.0)
+        arrivals += (running & torch.as_tensor(event == "arrived")).float()
+        length += running.float()
+        collided |= running & torch.as_tensor(event == "collided")
+        running &= ~(terminated | truncated).cpu()
+    return {
+        "eval/return": float(ret.mean()),
+        "eval/success": float((arrivals > 0).float().mean()),
+        "eval/arrivals": float(arrivals.mean()),
+        "eval/collision": float(collided.float().mean()),
+        "eval/length": float(length.mean()),
+    }
 
 
 def _crossed(step: int, k: int, every: int) -> bool:

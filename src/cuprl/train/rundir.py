@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ def open_run(cfg: TrainConfig | None, out: Path, resume: bool, steps: int | None
                 "(train(..., resume=True)) or choose a new --out directory"
             )
         out.mkdir(parents=True, exist_ok=True)
-        config_path.write_text(json.dumps(config_dict(cfg), indent=2) + "\n")
+        _write_config(config_path, cfg)
         return cfg, None
     saved, state = read_checkpoint(out)
     if cfg is not None:
@@ -61,7 +62,14 @@ def open_run(cfg: TrainConfig | None, out: Path, resume: bool, steps: int | None
             f"steps={saved.steps} is below the checkpoint's step {state['step']}; "
             f"pass --steps >= {state['step']}"
         )
+    _write_config(config_path, saved)  # a new --steps becomes the run's total
     return saved, state
+
+
+def _write_config(path: Path, cfg: TrainConfig) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(config_dict(cfg), indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 def write_checkpoint(run_dir: Path, state: dict[str, Any]) -> Path:
@@ -98,7 +106,7 @@ def read_checkpoint(run_dir: str | os.PathLike) -> tuple[TrainConfig, dict[str, 
         state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
         saved = from_dict(TrainConfig, state["config"], f"{ckpt_path}: config")
         fmt = state["format"]
-    except (OSError, RuntimeError, KeyError, TypeError, EOFError, ValueError) as exc:
+    except (OSError, RuntimeError, KeyError, TypeError, EOFError, ValueError, pickle.UnpicklingError) as exc:
         raise CheckpointError(f"cannot read the checkpoint {ckpt_path}: {exc}") from exc
     if fmt != CHECKPOINT_FORMAT:
         raise CheckpointError(
