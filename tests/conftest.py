@@ -25,6 +25,34 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
+TINY_CUPRL_STEPS = 3000
+
+
+@pytest.fixture(scope="session")
+def tiny_cuprl_run(tmp_path_factory):
+    """A run directory: ``cuprl``, ``tiny`` preset, ``empty``, 3000 steps, seed 0, one torch thread (about
+    2-4 min on 2 cores). Trained once per session for the learning test and the ROS closed loop."""
+    from cuprl.train import make_config, train
+
+    run = tmp_path_factory.mktemp("tiny_cuprl") / "run"
+    cfg = make_config(
+        "tiny",
+        ["eval_every_steps=100000"],
+        algo="cuprl",
+        world="empty",
+        steps=TINY_CUPRL_STEPS,
+        seed=0,
+        device="cpu",
+    )
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        train(cfg, run, progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    return run
+
+
 @pytest.fixture
 def make_sim():
     """``make_sim(world, model, *, image_px, task=TaskConfig kwargs, **SimConfig kwargs) -> Simulator``."""

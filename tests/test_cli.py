@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 
-import numpy as np
 import pytest
 from PIL import Image
 
 from cuprl import bench
 from cuprl.cli import main, parse_pose
-from cuprl.demo import ScriptedPilot
 from cuprl.errors import ConfigError
 
 VIEWS = ("air.png", "water.png", "surface_above.png", "surface_below.png")
@@ -38,7 +35,11 @@ def _png_size(path) -> tuple[int, int]:
         return img.size
 
 
-@pytest.mark.parametrize("command", [[], ["render"], ["bench"], ["bench", "sim"], ["demo"], ["worlds"]])
+@pytest.mark.parametrize(
+    "command",
+    [[], ["render"], ["bench"], ["bench", "sim"], ["bench", "eval"], ["demo"], ["worlds"], ["train"]]
+    + [["evaluate"], ["report"], ["reproduce"], ["export"], ["ros-node"], ["ros-sim"]],
+)
 def test_help_of_every_command(command, capsys):
     with pytest.raises(SystemExit) as exc:
         main([*command, "--help"])
@@ -167,44 +168,11 @@ def test_update_markdown_replaces_rows_and_drops_placeholders(tmp_path):
     assert text.count("| cpu |") == 1
 
 
-def test_demo_writes_gif_report_and_renders(tmp_path, capsys):
-    out = tmp_path / "demo"
-    args = ["demo", "--out", str(out), "--steps", "3", "--image-size", "16", "--world", "empty", "pool4"]
-    assert main(args) == 0
-    printed = capsys.readouterr().out
-    report = (out / "report.md").read_text()
-    for world in ("empty", "pool4"):
-        gif = out / f"episode_{world}_air-water.gif"
-        with Image.open(gif) as img:
-            assert img.format == "GIF" and img.n_frames >= 2
-        assert f"| `{world}` | hydrone | 0 | **timeout** | 3 " in report and gif.name in report
-    for name in VIEWS + MAPS:
-        _png_size(out / "render" / "pool4" / name)
-    assert str(out) in printed
-
-
 def test_worlds_lists_the_shipped_worlds(capsys):
     assert main(["worlds"]) == 0
     out = capsys.readouterr().out
     for name in ("empty", "pool4", "pool4-test", "maze", "maze-test"):
         assert name in out
-
-
-def test_demo_pilot_seeks_the_goal_in_free_space():
-    pilot = ScriptedPilot(math.radians(77))
-    free = np.full((20, 20), np.inf)
-    forward, yaw, vertical = pilot(np.array([5.0, 0.3, -0.2, 1.0]), free)
-    assert yaw > 0 and vertical < 0 and forward > -1  # turns left, dives, moves
-    forward, yaw, _ = pilot(np.array([5.0, 0.0, 0.0, 1.0]), free)
-    assert forward == 1.0 and yaw == 0.0  # aligned: full speed straight on
-
-
-def test_demo_pilot_steers_around_an_obstacle_ahead():
-    pilot = ScriptedPilot(math.radians(77))
-    depth = np.full((20, 20), np.inf)
-    depth[:, 8:14] = 1.5  # a pillar ahead, a little right of center
-    _, yaw, _ = pilot(np.array([5.0, 0.0, 0.0, 1.0]), depth)
-    assert yaw > 0  # goes round on the left, the wider side
 
 
 def _sheet_size(rows: int, cols: int, cell_w: int, cell_h: int) -> tuple[int, int]:

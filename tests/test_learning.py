@@ -37,11 +37,17 @@ def _random_and_trained_returns(run_dir, cfg) -> tuple[float, float]:
     return random_return, trained_return
 
 
-@pytest.mark.parametrize(("algo", "steps"), [("sac", 6000), ("cuprl", 3000)])
-def test_tiny_agent_beats_random_policy_on_empty(tmp_path, algo, steps):
+def test_tiny_sac_beats_random_policy_on_empty(tmp_path):
     cfg = make_config(
-        "tiny", ["eval_every_steps=100000"], algo=algo, world="empty", steps=steps, seed=0, device="cpu"
+        "tiny", ["eval_every_steps=100000"], algo="sac", world="empty", steps=6000, seed=0, device="cpu"
     )
     train(cfg, tmp_path / "run", progress=False)
     random_return, trained_return = _random_and_trained_returns(tmp_path / "run", cfg)
+    assert trained_return > random_return + MARGIN, (random_return, trained_return)
+
+
+def test_tiny_cuprl_beats_random_policy_on_empty(tiny_cuprl_run):
+    cfg, _, step = load_agent(tiny_cuprl_run)
+    assert (cfg.algo, cfg.world, step) == ("cuprl", "empty", 3000)
+    random_return, trained_return = _random_and_trained_returns(tiny_cuprl_run, cfg)
     assert trained_return > random_return + MARGIN, (random_return, trained_return)

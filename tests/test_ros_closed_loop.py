@@ -269,20 +269,18 @@ def test_closed_loop_commands_at_control_rate_within_limits_and_stops_safely(ros
     assert last and last[-1]["lx"] == last[-1]["lz"] == last[-1]["az"] == 0.0
 
 
-TRAIN_STEPS = int(os.environ.get("CUPRL_ROS_TRAIN_STEPS", "3000"))
-TRAINED_POLICY = os.environ.get("CUPRL_ROS_POLICY")  # an exported model to use instead of training one
-SLOW = os.environ.get("CUPRL_SLOW_TESTS") == "1"
+TRAINED_POLICY = os.environ.get("CUPRL_ROS_POLICY")  # an exported model to use instead of the session's
 
 
-@pytest.mark.skipif(
-    not (SLOW or TRAINED_POLICY),
-    reason=f"slow (issue 6): trains the tiny preset on empty for {TRAIN_STEPS} steps, 4-5 min on 2 CPU "
-    "cores, because shorter tiny runs do not learn yet; set CUPRL_SLOW_TESTS=1 to run it, or "
-    "CUPRL_ROS_POLICY=FILE to use an exported policy",
-)
-def test_briefly_trained_policy_closes_the_distance_to_the_goal(ros, tmp_path):
+def test_briefly_trained_policy_closes_the_distance_to_the_goal(ros, tmp_path, tiny_cuprl_run):
+    # tiny_cuprl_run (tests/conftest.py): cuprl, tiny preset, 3000 steps on empty, shared with
+    # tests/test_learning.py. Measured with it: 8.12 -> 6.49 m in 10 s.
     def model() -> Path:
-        return Path(TRAINED_POLICY) if TRAINED_POLICY else train_and_export(tmp_path, TRAIN_STEPS)
+        from cuprl.export import export_run
+
+        if TRAINED_POLICY:
+            return Path(TRAINED_POLICY)
+        return export_run(tiny_cuprl_run, "onnx", tmp_path / "policy.onnx")
 
     rec = run_closed_loop(ros, tmp_path, model, image_size=32, acting_s=10.0)
     acting = between(rec["odom"], rec["t_acting"], rec["t_freeze"])

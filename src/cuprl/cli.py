@@ -1,8 +1,11 @@
 """The ``cuprl`` command line: parse arguments, call the library, print what was written.
 
 Subcommands: ``render`` (camera views and maps of a world, or contact sheets of worlds / water presets),
-``bench sim`` (simulator throughput), ``demo`` (renders plus a scripted episode as a GIF), ``worlds`` (the
-shipped worlds). Errors cuprl raises on purpose (:class:`cuprl.errors.CuprlError`) print one
+``bench sim|render|agent|eval`` (throughput of the simulator, camera, agent update and evaluation),
+``train``, ``evaluate``, ``report``, ``reproduce`` (the paper's grid), ``export`` (the actor to ONNX /
+TorchScript), ``ros-node`` and ``ros-sim`` (ROS 1), ``demo`` (train, evaluate, report a tiny agent) and
+``worlds`` (the shipped worlds). Most commands keep their arguments in their own module
+(``add_arguments`` / ``run``). Errors cuprl raises on purpose (:class:`cuprl.errors.CuprlError`) print one
 ``error: ...`` line and exit with 2.
 """
 
@@ -240,7 +243,10 @@ def cmd_bench_agent(args: argparse.Namespace) -> int:
             store_depth=images and (agent_cfg.policy_input == "depth" or "depth" in agent_cfg.contrastive),
         )
         hw = (args.image_size, args.image_size)
-        sample = benchmark_sample(replay_cfg, hw, args.batch, device=dev, repeats=args.repeats * 5)
+        ranges = 0 if images else agent_cfg.range_beams
+        sample = benchmark_sample(
+            replay_cfg, hw, args.batch, device=dev, repeats=args.repeats * 5, ranges_dim=ranges
+        )
     result = {
         "benchmark": "agent",
         "algo": args.algo,
@@ -304,41 +310,6 @@ def _torch_threads(n: int):
         yield
     finally:
         torch.set_num_threads(old)
-
-
-def cmd_demo(args: argparse.Namespace) -> int:
-    # One env's 100 x 100 frame is too little work to split: 2 threads are slower than 1 on a 2-core CPU,
-    # and ~10x slower when another process competes for the cores (measured).
-    with _torch_threads(args.threads):
-        return _demo(args)
-
-
-def _demo(args: argparse.Namespace) -> int:
-    from cuprl.demo import run_demo
-
-    print(
-        f"cuprl demo: rendering {', '.join(args.render)}; "
-        f"scripted air-water episodes in {', '.join(args.world)}",
-        flush=True,
-    )
-    out = run_demo(
-        out_dir=args.out,
-        worlds=tuple(args.world),
-        steps=args.steps,
-        render_worlds=tuple(args.render),
-        dynamics=args.dynamics,
-        seed=args.seed,
-        image_size=args.image_size,
-    )
-    for ep, gif in out["episodes"]:
-        print(
-            f"episode {ep.world}: {ep.outcome} after {ep.steps} steps, "
-            f"final distance {ep.final_distance_m:.3f} m, closest approach {ep.min_clearance_m:.2f} m: {gif}"
-        )
-    print(f"renders: {len(out['renders'])} PNGs in {Path(args.out) / 'render'}")
-    print(f"report:  {out['report']}")
-    print(f"done in {out['total_s']:.1f} s; output in {args.out}")
-    return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -550,32 +521,15 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--json", help="write the result to this JSON file")
     agent.set_defaults(func=cmd_bench_agent)
 
-    demo = sub.add_parser(
-        "demo",
-        help="render worlds and fly a scripted episode (GIF + report.md)",
-        description="Render the camera views and maps of --render worlds, then fly the air-water scenario "
-        "of each --world with a hand-written controller (goal seeking from the pose vector, gap following in "
-        "the depth image; not a learned agent) and write an animated GIF of it and a report.md summary.",
+    from cuprl.evaluate import cli as eval_cli
+
+    eval_cli.add_bench_arguments(
+        bench_sub.add_parser("eval", help=eval_cli.BENCH_HELP, description=eval_cli.BENCH_DESCRIPTION)
     )
-    demo.add_argument("--out", default="out/demo", help="output directory (default: out/demo)")
-    demo.add_argument(
-        "--world", nargs="+", default=["empty", "pool4"], help="worlds to fly in (default: empty pool4)"
-    )
-    demo.add_argument(
-        "--steps", type=_positive_int, default=500, help="step budget per episode (default 500)"
-    )
-    demo.add_argument("--render", nargs="+", default=["pool4"], help="worlds to render (default: pool4)")
-    demo.add_argument(
-        "--dynamics", choices=("hydrone", "kinematic"), default="hydrone", help="default: hydrone"
-    )
-    demo.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
-    demo.add_argument(
-        "--image-size", type=_image_size, default=100, help="camera pixels, square (default 100)"
-    )
-    demo.add_argument(
-        "--threads", type=int, default=1, help="torch CPU threads; 0 keeps torch's default (default 1)"
-    )
-    demo.set_defaults(func=cmd_demo)
+
+    from cuprl import demo
+
+    demo.add_arguments(sub.add_parser("demo", help=demo.HELP, description=demo.DESCRIPTION))
 
     from cuprl.agents.config import ALGORITHMS
     from cuprl.train import PRESETS
@@ -585,8 +539,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="train an agent (SPEC §9): CSV/TensorBoard logs, evaluations, atomic checkpoints, resume",
         description="Train --algo on --world for --steps env steps and write the run directory --out: "
         "config.json, metrics.csv (one row per log interval: step, time_s, steps_per_s and every metric), "
-        "checkpoint.pt (atomic; every checkpoint_every_steps and at the end) and tb/ (TensorBoard, only if "
-        "the tensorboard package is installed). Random uniform actions for the first random_steps, one "
+        "checkpoint.pt (atomic; every checkpoint_every_steps and at the end) and tb/ (TensorBoard: "
+        "tensorboard --logdir OUT/tb). Random uniform actions for the first random_steps, one "
         "update per env step after update_after_steps; every eval_every_steps, eval_episodes deterministic "
         "episodes on a separate env (eval/return: mean return; eval/success: fraction of episodes with at "
         "least one arrival). --resume DIR continues a stopped run from its last checkpoint (optionally to a "
@@ -611,8 +565,9 @@ def build_parser() -> argparse.ArgumentParser:
     trn.add_argument(
         "--preset",
         choices=tuple(PRESETS),
-        help="paper (default: SPEC settings, 100 px, kinematic dynamics) or tiny (32 px, hidden 64, batch "
-        "32, replay 5000, eval every 250 steps: CPU demos and tests)",
+        help="paper (default: SPEC settings, 100 px, kinematic dynamics) or tiny (32 px, 2 conv layers of "
+        "16 filters, hidden 128, batch 64, initial temperature 0.001, replay 5000, 200-step episodes, eval "
+        "every 250 steps: CPU demos and tests; see cuprl.train.config.PRESETS)",
     )
     trn.add_argument(
         "--set",
@@ -626,6 +581,28 @@ def build_parser() -> argparse.ArgumentParser:
     trn.add_argument("--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)")
     trn.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     trn.set_defaults(func=cmd_train)
+
+    from cuprl import report
+
+    report.add_arguments(sub.add_parser("report", help=report.HELP, description=report.DESCRIPTION))
+
+    from cuprl.ros import node as ros_node
+    from cuprl.ros import sim_robot as ros_sim
+
+    ros_node.add_arguments(sub.add_parser("ros-node", help=ros_node.HELP, description=ros_node.DESCRIPTION))
+    ros_sim.add_arguments(sub.add_parser("ros-sim", help=ros_sim.HELP, description=ros_sim.DESCRIPTION))
+
+    eval_cli.add_arguments(sub.add_parser("evaluate", help=eval_cli.HELP, description=eval_cli.DESCRIPTION))
+
+    from cuprl import export as exporter
+
+    exporter.add_arguments(sub.add_parser("export", help=exporter.HELP, description=exporter.DESCRIPTION))
+
+    from cuprl import reproduce
+
+    reproduce.add_arguments(
+        sub.add_parser("reproduce", help=reproduce.HELP, description=reproduce.DESCRIPTION)
+    )
 
     worlds = sub.add_parser(
         "worlds", help="list the shipped worlds", description="List the shipped worlds with a description."

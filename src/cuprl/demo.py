@@ -1,27 +1,36 @@
-"""``cuprl demo``: what the project can show before any agent is trained.
+"""``cuprl demo``: train a small CUPRL agent on a CPU, evaluate it, and write a report with animations.
 
-It renders a world's camera views and maps (:func:`cuprl.viz.render_world`) and flies one scenario
-episode with a hand-written controller, :class:`ScriptedPilot`, that sees only what an agent sees:
-the pose vector ``[d_t, yaw error, pitch to goal, z]`` and the newest depth image. It turns towards the
-goal, climbs or dives towards the goal's height, and steers through the nearest gap in the depth image
-that is wide enough for the vehicle. It is a smoke test of the simulator and a baseline to beat, not a
-learned policy: nothing here is trained.
+What it writes under ``--out`` (default ``out/demo/``), in order::
 
-Outputs: an animated GIF of the episode (camera RGB | depth | top view with the path so far) and a short
-``report.md`` with the outcome.
+    run/                        ``cuprl train``: ``cuprl`` with the ``tiny`` preset on ``empty``
+    run/eval/empty_<scenario>/  ``cuprl evaluate`` in both scenarios, a GIF of episode 0 in ``videos/``
+    baseline/empty_<scenario>/  the same evaluation of :class:`ScriptedPilot`, a hand-written baseline
+    report/report.md            the demo's summary, GIFs, baseline and world views, then ``cuprl report``
+    report/figures/             its PNGs and GIFs
+    demo.json                   what the demo owns in ``--out`` (a rerun replaces it) and its numbers
+
+The ``tiny`` preset trains in minutes on a CPU (32 px images, small networks); a few thousand steps are
+far from the paper's ~800 000, and the report says what was measured, nothing more.
+
+:class:`ScriptedPilot` sees only what an agent sees: the pose vector ``[d_t, yaw error, pitch to goal,
+z]`` and the newest depth image. It turns towards the goal, climbs or dives towards the goal's height,
+and steers through the nearest gap in the depth image that is wide enough for the vehicle.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
+import shutil
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
-import gymnasium
 import numpy as np
 
-from cuprl import viz
+from cuprl.errors import ConfigError
 
 # Controller gains and margins (ours): hand-tuned on `pool4` air-water, where they arrive for seeds 0-2
 # with both dynamics models; the same pilot collides or times out on most pool4-test / maze runs.
@@ -120,202 +129,321 @@ class ScriptedPilot:
         return best, bool(blocked[np.argmin(np.abs(angles - target))])
 
 
-@dataclass
-class Episode:
-    """What one scripted episode did. Positions in m, times in s."""
+class PilotPolicy:
+    """:class:`ScriptedPilot` as an :func:`cuprl.evaluate.evaluate` policy: one pilot per env row.
 
-    world: str
-    scenario: str
-    dynamics: str
-    seed: int
-    outcome: str  # "arrived" | "collided" | "timeout"
-    steps: int
-    final_distance_m: float
-    min_clearance_m: float
-    path_length_m: float
-    start: tuple[float, float, float]
-    goal: tuple[float, float, float]
-    runtime_s: float
-    positions: np.ndarray = field(repr=False)
-
-
-def fly_scripted(
-    world: str = "empty",
-    scenario: str = "air-water",
-    steps: int = 400,
-    dynamics: str = "hydrone",
-    seed: int = 0,
-    image_size: int = 100,
-    frame_every: int = 2,
-    map_size_px: int = 200,
-) -> tuple[Episode, list]:
-    """Fly one scenario episode of ``cuprl/HUAUVNav-v0`` with :class:`ScriptedPilot`.
+    Each pilot keeps a memory of its own episode, so evaluate with ``batch_size >= episodes``: then no
+    row is ever restarted with another episode and no memory crosses episodes.
 
     Args:
-        steps: step budget; the episode is called a timeout when it runs out (the env's own limit is 1000).
-        frame_every: keep a GIF frame every this many steps (and the first and last).
-
-    Returns:
-        The episode summary and its GIF frames (:func:`cuprl.viz.episode_frame` images).
+        rows: env rows (the evaluation's batch size).
+        hfov_rad: the camera's horizontal field of view. depth_max_m: the depth image's range (255 = none).
     """
-    import cuprl  # noqa: F401  (registers the env)
 
-    t0 = time.perf_counter()
-    env = gymnasium.make(
-        "cuprl/HUAUVNav-v0", world=world, scenario=scenario, dynamics=dynamics, image_size=image_size
-    )
-    sim = env.unwrapped.sim
-    cam_cfg = sim.cfg.camera
-    hfov = math.radians(cam_cfg.hfov_deg)
-    backgrounds = {
-        "air": viz.top_view(sim.geometry, map_size_px, z_m=1.0),
-        "water": viz.top_view(sim.geometry, map_size_px, z_m=-0.5),
-    }
-    pilot = ScriptedPilot(hfov)
-    obs, info = env.reset(seed=seed)
-    goal = np.asarray(info["goal"], dtype=np.float64)
-    positions = [np.asarray(info["position"], dtype=np.float64)]
-    clearance = float(info["min_obstacle_distance"])
-    frames = [_frame(obs, info, backgrounds, positions, 0, "start")]
-    outcome, t = "timeout", 0
-    for t in range(1, steps + 1):
-        depth = obs["depth"][-1].astype(np.float32) * (cam_cfg.depth_max_m / 255.0)
-        depth[obs["depth"][-1] == 255] = np.inf
-        action = pilot(obs["pose"], depth)
-        obs, _, terminated, truncated, info = env.step(action)
-        positions.append(np.asarray(info["position"], dtype=np.float64))
-        clearance = min(clearance, float(info["min_obstacle_distance"]))
-        event = str(info["event"])
-        done = terminated or truncated
-        if done or t == steps or t % frame_every == 0:
-            frames.append(_frame(obs, info, backgrounds, positions, t, event))
-        if done:
-            outcome = event if event != "none" else "timeout"
-            break
-    env.close()
-    path = np.stack(positions)
-    episode = Episode(
-        world=world,
-        scenario=scenario,
-        dynamics=dynamics,
-        seed=seed,
-        outcome=outcome,
-        steps=t,
-        final_distance_m=float(np.linalg.norm(goal - path[-1])),
-        min_clearance_m=clearance,
-        path_length_m=float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()),
-        start=tuple(float(v) for v in path[0]),
-        goal=tuple(float(v) for v in goal),
-        runtime_s=time.perf_counter() - t0,
-        positions=path,
-    )
-    return episode, frames
+    def __init__(self, rows: int, hfov_rad: float, depth_max_m: float) -> None:
+        self.pilots = [ScriptedPilot(hfov_rad) for _ in range(rows)]
+        self.depth_max_m = depth_max_m
+
+    def __call__(self, obs) -> Any:
+        """(B, 3) float32 actions from a :class:`~cuprl.envs.huauv_nav.TensorObs` with depth."""
+        import torch
+
+        if obs.depth_frame is None:
+            raise ConfigError("the scripted pilot needs depth images; evaluate it with depth rendering on")
+        pose = obs.pose.cpu().numpy()
+        raw = obs.depth_frame[:, 0].cpu().numpy()  # (B, H, W) uint8
+        depth_m = raw.astype(np.float32) * (self.depth_max_m / 255.0)
+        depth_m[raw == 255] = np.inf
+        actions = np.stack([pilot(pose[i], depth_m[i]) for i, pilot in enumerate(self.pilots)])
+        return torch.as_tensor(actions, device=obs.pose.device)
 
 
-def _frame(obs, info, backgrounds, positions, step: int, event: str):
-    """A GIF frame from the newest observation; the heading comes from the pose vector's yaw error."""
-    pos, goal = np.asarray(info["position"]), np.asarray(info["goal"])
-    yaw = math.atan2(goal[1] - pos[1], goal[0] - pos[0]) - float(obs["pose"][1])
-    medium = str(info["medium"])
-    caption = (
-        f"step {step:4d}  {medium:5s}  z {pos[2]:+.2f} m  to goal {float(info['distance']):.2f} m  "
-        f"clearance {float(info['min_obstacle_distance']):.2f} m  {event if event != 'none' else ''}"
-    )
-    rgb = obs["rgb"][-3:]
-    return viz.episode_frame(
-        rgb, obs["depth"][-1], backgrounds[medium], np.stack(positions), goal, yaw, caption
-    )
-
-
-_VERDICTS = {
-    "arrived": "reached the goal (within 0.4 m)",
-    "collided": "collided (closer than 0.62 m to an obstacle or wall, or beyond the height limits)",
-    "timeout": "ran out of its step budget before reaching the goal",
-}
-
-
-def write_report(
-    path: str | Path, episodes: list[tuple[Episode, Path]], renders: list[Path], total_s: float
-) -> Path:
-    """A short Markdown summary of the demo: each episode's outcome and numbers, and the files written.
-
-    Args:
-        episodes: (episode, its GIF) pairs.
-        renders: the PNGs of :func:`cuprl.viz.render_world`.
-        total_s: the demo's wall time.
-    """
-    path = Path(path)
-    rel = lambda f: f.relative_to(path.parent) if f.is_relative_to(path.parent) else f
-    vec = lambda v: "(" + ", ".join(f"{x:+.2f}" for x in v) + ")"
-    lines = [
-        "# cuprl demo",
-        "",
-        "Scripted `air-water` episodes. The controller is hand-written (`cuprl.demo.ScriptedPilot`: goal "
-        "seeking from the pose vector, gap following in the depth image), **not a learned agent**; it is "
-        "tuned on `empty` and `pool4` and often fails on other layouts. Agents and training are not "
-        "implemented yet.",
-        "",
-        "| world | dynamics | seed | outcome | steps | final distance | closest approach | path | wall |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for ep, _ in episodes:
-        lines.append(
-            f"| `{ep.world}` | {ep.dynamics} | {ep.seed} | **{ep.outcome}** | {ep.steps} "
-            f"({ep.steps * 0.2:.0f} s simulated) | {ep.final_distance_m:.3f} m | {ep.min_clearance_m:.2f} m "
-            f"| {ep.path_length_m:.1f} m | {ep.runtime_s:.1f} s |"
-        )
-    lines.append("")
-    for ep, gif in episodes:
-        lines.append(
-            f"- `{ep.world}`: from {vec(ep.start)} m to the goal at {vec(ep.goal)} m, the vehicle "
-            f"{_VERDICTS[ep.outcome]}. Animation: `{rel(gif)}`."
-        )
-    lines += [
-        "",
-        "Final distance is to the goal's center; closest approach is the smallest distance from the "
-        "vehicle's center to an obstacle or wall surface during the episode (collision below 0.62 m).",
-        "",
-        f"Demo wall time: {total_s:.1f} s.",
-    ]
-    if renders:
-        lines += ["", "## Camera views and maps", ""]
-        lines += [f"- `{rel(f)}`" for f in renders]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
-    return path
+# ---------------------------------------------------------------------- the demo
+WORLD = "empty"
+"""The demo's training and test world: the arena alone, where a few thousand steps can show something."""
+DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 3000, 20
+"""3000 steps: 128 s of training on the project's 2-core CPU (one thread, another job running), 147 s
+for the whole demo (measured), so that set-up and demo fit in about 10 minutes on a fresh machine."""
+OWNED, MANIFEST = ("run", "baseline", "report"), "demo.json"
+"""The entries of ``--out`` the demo writes; a rerun replaces those its ``demo.json`` lists."""
+SCENARIOS = ("air-water", "water-air")
+RATES = ("episodes", "success_pct", "collision_pct", "timeout_pct", "final_distance_m")
+"""The summary keys ``demo.json`` keeps per policy and scenario."""
+SHOWN_VIEWS = ("topdown.png", "air.png", "water.png")
+"""World renders linked from the report (all of :func:`cuprl.viz.render_world`'s are written)."""
 
 
 def run_demo(
-    out_dir: str | Path = "out/demo",
-    worlds: tuple[str, ...] = ("empty", "pool4"),
-    steps: int = 500,
-    render_worlds: tuple[str, ...] = ("pool4",),
-    dynamics: str = "hydrone",
+    out_dir: str | Path = DEFAULT_OUT,
+    steps: int = DEFAULT_STEPS,
+    episodes: int = DEFAULT_EPISODES,
     seed: int = 0,
-    image_size: int = 100,
-) -> dict:
-    """Render ``render_worlds``, then fly the scripted ``air-water`` episode in each of ``worlds``.
+    device: str = "auto",
+    overrides: Sequence[str] = (),
+    progress: bool = True,
+    log: Callable[[str], None] | None = print,
+) -> dict[str, Any]:
+    """Train, evaluate the agent and the scripted pilot, and write the report (module docstring).
 
-    Writes ``<out_dir>/render/<world>/*.png``, ``<out_dir>/episode_<world>_air-water.gif`` per episode
-    and ``<out_dir>/report.md``.
+    Args:
+        out_dir: the demo's directory; entries of :data:`OWNED` there are replaced only when a previous
+            demo's ``demo.json`` lists them.
+        steps: training env steps. episodes: test episodes per scenario, for agent and pilot alike.
+        seed: training seed; test episode i uses reset seed ``seed + i``.
+        device: ``auto``, ``cpu`` or ``cuda``.
+        overrides: ``--set`` items for the ``tiny`` TrainConfig (e.g. ``image_size=16``).
+        progress: a training progress bar on stderr. log: ``log(text)`` for progress lines; None: silent.
 
     Returns:
-        ``{"episodes": [(Episode, gif Path)], "report": Path, "renders": [Path], "total_s": float}``.
+        ``{"report": Path, "run": Path, "train": train()'s summary, "agent" / "baseline": {scenario:
+        summary.json dict}, "gifs": {scenario: Path}, "total_s": float}``.
+
+    Raises:
+        ConfigError: a bad setting, or ``out_dir`` holds entries of :data:`OWNED` that no demo wrote.
     """
+    from cuprl.evaluate import evaluate_run
+    from cuprl.report import build_report
+    from cuprl.train import make_config, train
+
+    say = log or (lambda text: None)
+    t0 = time.perf_counter()
+    cfg = make_config(
+        "tiny", list(overrides), algo="cuprl", world=WORLD, steps=steps, seed=seed, device=device
+    )
+    out = _prepare_out(Path(out_dir))
+    run_dir, report_dir = out / "run", out / "report"
+
+    say(f"[1/4] training cuprl (tiny preset, {cfg.image_size} px) on {WORLD} for {steps} steps ...")
+    trained = train(cfg, run_dir, progress=progress)
+    say(f"trained {trained['step']} steps in {trained['time_s']:.0f} s")
+    say(f"[2/4] evaluating the trained agent: {episodes} episodes per scenario, a GIF of episode 0 ...")
+    evals = evaluate_run(run_dir, WORLD, episodes=episodes, device=device, seed=seed, video=1, log=say)
+    agent = {ev.summary["scenario"]: ev.summary for ev in evals}
+    say(f"[3/4] evaluating the scripted pilot on the same {episodes} episodes per scenario ...")
+    baseline = {s: _evaluate_pilot(cfg, s, episodes, seed, out / "baseline", device, say) for s in SCENARIOS}
+
+    say("[4/4] writing the report ...")
+    build_report([run_dir], report_dir)
+    fig_dir = report_dir / "figures"
+    gifs = {}
+    for ev in evals:
+        name = f"episode_{WORLD}_{ev.summary['scenario']}.gif"
+        gifs[ev.summary["scenario"]] = Path(shutil.copyfile(ev.videos[0], fig_dir / name))
+    views = _render_world(fig_dir / f"world_{WORLD}")
+    total_s = time.perf_counter() - t0
+    report = _write_report(report_dir, trained, agent, baseline, gifs, views, total_s)
+    rates = lambda by: {sc: {k: v[k] for k in RATES} for sc, v in by.items()}
+    run_info = dict(steps=steps, episodes=episodes, seed=seed, overrides=list(overrides), total_s=total_s)
+    _write_manifest(out, {**run_info, "agent": rates(agent), "baseline": rates(baseline)})
+    return dict(
+        report=report, run=run_dir, train=trained, agent=agent, baseline=baseline, gifs=gifs, total_s=total_s
+    )
+
+
+def _prepare_out(out: Path) -> Path:
+    """Create ``out`` and remove what a previous demo wrote there; refuse to touch anything else."""
+    manifest, ours = out / MANIFEST, set()
+    if manifest.is_file():
+        try:
+            ours = set(json.loads(manifest.read_text())["entries"]) & set(OWNED)
+        except (json.JSONDecodeError, KeyError, TypeError):
+            raise ConfigError(
+                f"--out {out}: {manifest} is not a cuprl demo's; choose another --out"
+            ) from None
+    foreign = [name for name in OWNED if (out / name).exists() and name not in ours]
+    if foreign:
+        raise ConfigError(
+            f"--out {out} already holds {', '.join(foreign)}, which no cuprl demo wrote (no {MANIFEST} lists "
+            "them); choose another --out or move them away"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    _write_manifest(out, {})  # first, so that an interrupted demo is still replaced by the next one
+    for path in (out / name for name in OWNED):
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        elif path.exists() or path.is_symlink():
+            path.unlink()
+    return out
+
+
+def _write_manifest(out: Path, results: dict[str, Any]) -> None:
+    data = {"written_by": "cuprl demo", "entries": list(OWNED), **results}
+    (out / MANIFEST).write_text(json.dumps(data, indent=2) + "\n")
+
+
+def _evaluate_pilot(cfg, scenario: str, episodes: int, seed: int, out: Path, device: str, say) -> dict:
+    """The scripted pilot in the agent's test env (image size, dynamics, timeout), depth rendered."""
+    from cuprl.evaluate import evaluate, write_results
+    from cuprl.evaluate.outputs import summary_text
+    from cuprl.sim.camera import CameraConfig
+
+    camera = CameraConfig()
+    results = evaluate(
+        PilotPolicy(episodes, math.radians(camera.hfov_deg), camera.depth_max_m),
+        WORLD,
+        scenario,
+        episodes,
+        seed,
+        max_steps=cfg.max_episode_steps,
+        batch_size=episodes,  # one episode per row: each pilot's memory stays within its episode
+        device=device,
+        env_options={"image_size": cfg.image_size, "dynamics": cfg.dynamics, "frame_stack": 1},
+    )
+    summary = write_results(
+        results,
+        out / f"{WORLD}_{scenario}",
+        algo="scripted",
+        dynamics=cfg.dynamics,
+        image_size=cfg.image_size,
+        policy_input="pose + depth",
+    )
+    say(summary_text(summary))
+    return summary
+
+
+def _render_world(out: Path) -> list[Path]:
+    """The world's camera views and maps at the paper's 100 px (the agent sees fewer pixels)."""
+    from cuprl import viz
     from cuprl.sim.world import load_world
 
-    t0 = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    renders: list[Path] = []
-    for name in render_worlds:
-        loaded = load_world(name)
-        renders += viz.render_world(loaded, out / "render" / loaded.name, image_size=image_size)
-    episodes = []
-    for world in worlds:
-        episode, frames = fly_scripted(world, "air-water", steps, dynamics, seed, image_size)
-        gif = viz.save_gif(frames, out / f"episode_{Path(world).stem}_air-water.gif", duration_ms=100)
-        episodes.append((episode, gif))
-    total_s = time.perf_counter() - t0
-    report = write_report(out / "report.md", episodes, renders, total_s)
-    return {"episodes": episodes, "report": report, "renders": renders, "total_s": total_s}
+    written = viz.render_world(load_world(WORLD), out, image_size=100, scale=2)
+    return [p for name in SHOWN_VIEWS for p in written if p.name == name]
+
+
+def _write_report(report_dir: Path, trained, agent, baseline, gifs, views, total_s: float) -> Path:
+    """Put the demo's sections in front of ``cuprl report``'s, whose headings move one level down."""
+    report = report_dir / "report.md"
+    full = [("#" + line if line.startswith("#") else line) for line in report.read_text().splitlines()[1:]]
+    rel = lambda p: Path(p).relative_to(report_dir).as_posix()
+    first, metrics = next(iter(agent.values())), trained["metrics"]
+    px, n, timeout = first["image_size"], first["episodes"], first["max_steps"]
+    last_eval = (
+        f" Its last evaluation during training (random starts and goals) had mean return "
+        f"{metrics['eval/return']:.3g}; {100 * metrics['eval/success']:.0f} % of its episodes reached a goal."
+        if "eval/return" in metrics and "eval/success" in metrics
+        else ""
+    )
+    lines = [
+        "# cuprl demo",
+        "",
+        f"`cuprl demo` trained `cuprl` with the `tiny` preset ({px} px RGB, small networks) on `{WORLD}` for "
+        f"{trained['step']:,} steps in {trained['time_s']:.0f} s on {first['device']}, then flew {n} "
+        f"deterministic test episodes per scenario (timeout {timeout} steps); the whole demo took "
+        f"{total_s:.0f} s.{last_eval} This is minutes of training, not the paper's ~800 000 steps: the "
+        "numbers below are what this run measured.",
+        "",
+        *(f"- {_sentence(scenario, s)}" for scenario, s in agent.items()),
+        "",
+        "## Episodes: the camera beside a top view",
+        "",
+        *(f"![{scenario}, episode 0]({rel(gif)})\n" for scenario, gif in gifs.items()),
+        f"Episode 0 of each scenario: the RGB image the policy acted on ({px} px, upscaled; an RGB policy "
+        "runs without depth) beside a top view with the start (green), goal (red), the path so far and "
+        "the heading; one frame per 0.2 s step, played at twice real time.",
+        "",
+        "## Against a hand-written pilot",
+        "",
+        "`cuprl.demo.ScriptedPilot` turns towards the goal, climbs or dives to its height and steers "
+        "through gaps in the depth image; it is not learned. It flies the same episodes (seeds, image "
+        "size, dynamics, timeout) from the pose vector and the depth image; the agent sees RGB and pose.",
+        "",
+        "| policy | scenario | episodes | success % | collision % | timeout % | final distance, median |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for scenario in agent:
+        for who, s in (("CUPRL (tiny)", agent[scenario]), ("scripted pilot", baseline[scenario])):
+            d = s["final_distance_m"]
+            lines.append(
+                f"| {who} | {scenario} | {s['episodes']} | {s['success_pct']:.0f} | {s['collision_pct']:.0f} "
+                f"| {s['timeout_pct']:.0f} | {d['median']:.2f} m ({d['min']:.2f}-{d['max']:.2f}) |"
+            )
+    lines += [
+        "",
+        f"## The world `{WORLD}` at the paper's 100 px",
+        "",
+        *(f"![{p.stem}]({rel(p)})" for p in views),
+        "",
+        "From above (start green, goal red, both scenarios); the camera (RGB beside depth) at the air and "
+        "water starts.",
+        "",
+        "## Full report (`cuprl report`)",
+        *full,
+    ]
+    report.write_text("\n".join(lines).rstrip() + "\n")
+    return report
+
+
+def _sentence(scenario: str, s: dict) -> str:
+    """One measured sentence: the episodes' outcomes and how far from the goal they ended."""
+    c, away_m = s["counts"], float(np.linalg.norm(np.subtract(s["goal"], s["start"])))
+    return (
+        f"`{scenario}`: the trained agent reached the goal in {c['success']} of {s['episodes']} episodes, "
+        f"collided in {c['collision']} and ran out of time in {c['timeout']}; the median episode ended "
+        f"{s['final_distance_m']['median']:.2f} m from the goal, which starts {away_m:.2f} m away."
+    )
+
+
+# ---------------------------------------------------------------------- command line
+HELP = "train a tiny CUPRL agent, test it beside a scripted pilot, write a report with GIFs"
+DESCRIPTION = (
+    f"The demo (about 10 minutes on a 2-core CPU): train cuprl with the tiny preset on {WORLD} for --steps, "
+    "evaluate it in both scenarios (--episodes each; a GIF of one episode per scenario, the camera beside "
+    "a top view), evaluate the hand-written ScriptedPilot on the same episodes, and write "
+    "OUT/report/report.md (summary, GIFs, the pilot beside the agent, world views, then `cuprl report`'s "
+    "training curves, tables and trajectories). OUT/run is the run directory with its evaluations. A rerun "
+    f"replaces what an earlier demo wrote in OUT (listed in OUT/{MANIFEST}) and touches nothing else."
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``cuprl demo``'s arguments."""
+    from cuprl.cli import _positive_int
+
+    parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
+    parser.add_argument(
+        "--steps", type=_positive_int, default=DEFAULT_STEPS, help=f"training steps (default {DEFAULT_STEPS})"
+    )
+    parser.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=DEFAULT_EPISODES,
+        help=f"per scenario (default {DEFAULT_EPISODES})",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="training seed; test episode i: SEED + i (default 0)"
+    )
+    parser.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto", help="default: auto")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a tiny-preset TrainConfig field, as in `cuprl train` (e.g. image_size=64); repeatable",
+    )
+    # One thread: on the project's 2-core CPU with another process running, 400 tiny training steps took
+    # 12 s on one thread and 291 s on two (measured); these batches are too small to be worth splitting.
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads; 0 keeps torch's default (default 1)"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no training progress bar on stderr")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``cuprl demo``: run it, print each stage, and last where the report is."""
+    from cuprl.cli import _torch_threads
+
+    with _torch_threads(args.threads):
+        done = run_demo(
+            args.out,
+            steps=args.steps,
+            episodes=args.episodes,
+            seed=args.seed,
+            device=args.device,
+            overrides=args.set,
+            progress=not args.no_progress,
+            log=lambda text: print(text, flush=True),
+        )
+    print(f"done in {done['total_s']:.0f} s; run directory: {done['run']}")
+    print(f"report: {done['report']}")
+    return 0

@@ -159,15 +159,18 @@ def camera_panel(rgb, depth, scale: int = 3, caption: str | None = None) -> Imag
 
     Args:
         rgb: (3, H, W) or (H, W, 3) uint8 (tensor or array).
-        depth: (H, W) uint8 encoded depth (255 = far or invalid).
+        depth: (H, W) uint8 encoded depth (255 = far or invalid); None (or empty, as a camera with
+            ``render_depth=False`` gives) for the RGB view alone.
     """
     rgb = _np(rgb)
     if rgb.ndim == 3 and rgb.shape[0] == 3 and rgb.shape[-1] != 3:
         rgb = rgb.transpose(1, 2, 0)
-    depth = _np(depth)
-    h, w = depth.shape
+    h, w = rgb.shape[:2]
     size = (w * scale, h * scale)
     cam = Image.fromarray(np.ascontiguousarray(rgb)).resize(size, Image.NEAREST)
+    depth = None if depth is None else _np(depth)
+    if depth is None or depth.size == 0:
+        return with_caption(cam, caption) if caption else cam
     dep = Image.fromarray(np.repeat(depth[..., None], 3, -1)).resize(size, Image.NEAREST)
     gap = 4
     canvas = Image.new("RGB", (2 * size[0] + gap, size[1]), (255, 255, 255))
@@ -193,12 +196,17 @@ def env_frame(sim, state, result, index: int = 0, size_px: int = 200) -> np.ndar
     """Env ``index``'s RGB and depth views (upscaled) over a top view with vehicle and goal.
 
     Returns:
-        (size_px * 2, size_px * 2, 3) uint8 array: top row RGB | depth, bottom row the top view.
+        (size_px * 2, size_px * 2, 3) uint8 array: top row RGB | depth (white when the camera renders
+        no depth), bottom row the top view.
     """
     rgb = result.frames.rgb[index].permute(1, 2, 0).cpu().numpy()
     depth = result.frames.depth[index].cpu().numpy()
     cam = Image.fromarray(rgb).resize((size_px, size_px), Image.NEAREST)
-    dep = Image.fromarray(np.repeat(depth[..., None], 3, -1)).resize((size_px, size_px), Image.NEAREST)
+    dep = (
+        Image.fromarray(np.repeat(depth[..., None], 3, -1)).resize((size_px, size_px), Image.NEAREST)
+        if depth.size
+        else None
+    )
     pos = state.body.pos[index].cpu().numpy()
     top = top_view(sim.geometry, size_px, z_m=float(pos[2]))
     draw = ImageDraw.Draw(top)
@@ -207,7 +215,8 @@ def env_frame(sim, state, result, index: int = 0, size_px: int = 200) -> np.ndar
     draw_heading(draw, pos, float(state.body.yaw[index]), START_COLOR, size_px=size_px)
     canvas = Image.new("RGB", (2 * size_px, 2 * size_px), (255, 255, 255))
     canvas.paste(cam, (0, 0))
-    canvas.paste(dep, (size_px, 0))
+    if dep is not None:
+        canvas.paste(dep, (size_px, 0))
     canvas.paste(top, (size_px // 2, size_px))
     return np.asarray(canvas)
 
@@ -224,15 +233,16 @@ def episode_frame(
     """One GIF frame: camera RGB | depth | top view with the path so far, start, goal and heading.
 
     Args:
-        rgb: (3, H, W) or (H, W, 3) uint8. depth: (H, W) uint8.
+        rgb: (3, H, W) or (H, W, 3) uint8. depth: (H, W) uint8, or None for the RGB view alone.
         background: a :func:`top_view` of the world (its size sets the panel size).
         path: (K, 3) m positions so far, the first being the start, the last the vehicle now.
         goal: (3,) m. yaw: rad, the vehicle's heading now.
         caption: text for the strip on top.
     """
     size_px = background.width
-    depth = _np(depth)
-    scale = max(1, size_px // depth.shape[0])
+    rgb = _np(rgb)
+    height_px = rgb.shape[1] if rgb.shape[0] == 3 and rgb.shape[-1] != 3 else rgb.shape[0]
+    scale = max(1, size_px // height_px)
     cam = camera_panel(rgb, depth, scale=scale)
     top = background.copy()
     draw = ImageDraw.Draw(top)

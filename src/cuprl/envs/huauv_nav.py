@@ -10,6 +10,13 @@ with k = ``frame_stack`` (3, paper) frames, oldest first; RGB channels are (R, G
 ``round(255 * d / 5 m)`` with invalid pixels 255; the pose vector is ``[d_t, yaw error, pitch to goal,
 z]`` (``pose="paper"``, P = 4) or the ref code's 9 values (``pose="ref9"``).
 
+With ``range_sensor=True`` the Dict gains ``ranges=Box(0.5, 10, (20,), float32)``: the 20 beams of the
+horizontal range sensor in metres (SPEC §4, ref code; bounds and beam count from
+:class:`~cuprl.sim.range_sensor.RangeSensorConfig`), beam 0 furthest right (-135 deg), the last furthest
+left (+135 deg); obstacles and walls only, never the water surface. With ``camera=False`` the ``rgb``
+and ``depth`` keys are absent (nothing is rendered): ``range_sensor=True, camera=False`` gives
+``Dict(pose, ranges)``, the observation of the state-based ``sac`` baseline.
+
 ## Action space
 ``Box(-1, 1, (3,), float32)``: [forward speed, yaw rate, vertical speed], mapped to
 [0, 0.3] m/s, [-0.3, 0.3] rad/s, [-0.3, 0.3] m/s (paper). NaN/inf actions raise ``ActionError``.
@@ -32,7 +39,12 @@ scenario episodes, on arrival. In training episodes the goal respawns on arrival
 ``dynamics``, ``scenario``, ``pose``, ``reward``, ``frame_stack``, ``max_episode_steps``, ``image_size``,
 ``compile``, ``water``, ``randomize`` (True: per-episode appearance randomization and camera noise at
 their default ranges, SPEC §5.3), ``depth_source`` ("render", or "stereo": depth estimated from a
-rendered stereo pair, SPEC §5.4).
+rendered stereo pair, SPEC §5.4), ``range_sensor`` (True: add the ``ranges`` observation at the
+sensor's default settings; set ``config.range_sensor`` for others), ``camera`` (False: no RGB or depth
+at all, for state-only agents; conflicts with ``depth_source="stereo"``, ``randomize=True`` and
+``render_mode="rgb_array"``, which need images), ``depth`` (False: the camera renders RGB only and the
+``depth`` key is absent, e.g. to prove an RGB policy never reads depth; conflicts with
+``depth_source="stereo"``).
 """
 
 from __future__ import annotations
@@ -63,6 +75,9 @@ _SHORTCUTS = (
     "water",
     "randomize",
     "depth_source",
+    "range_sensor",
+    "camera",
+    "depth",
 )
 
 
@@ -108,12 +123,26 @@ def build_config(config: SimConfig | None = None, world: str | None = None, **sh
         cam_changes["water"] = shortcuts["water"]
     if cam_changes:
         cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, **cam_changes))
+    if "range_sensor" in shortcuts:
+        on = _flag("range_sensor", shortcuts["range_sensor"])
+        cfg = dataclasses.replace(cfg, range_sensor=dataclasses.replace(cfg.range_sensor, enabled=on))
+    if "camera" in shortcuts:
+        cfg = dataclasses.replace(cfg, camera_enabled=_flag("camera", shortcuts["camera"]))
+    if "depth" in shortcuts:  # the camera skips the depth image entirely (CameraConfig.render_depth)
+        on = _flag("depth", shortcuts["depth"])
+        cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, render_depth=on))
     if "randomize" in shortcuts:  # all of SPEC §5.3 at its default ranges, or none of it
         on = bool(shortcuts["randomize"])
         cfg = dataclasses.replace(
             cfg, randomization=dataclasses.replace(cfg.randomization, enabled=on, camera_noise=on)
         )
     return cfg
+
+
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"env argument {name}={value!r} must be True or False")
+    return value
 
 
 @dataclass(frozen=True)
@@ -124,13 +153,17 @@ class TensorObs:
         rgb: (N, 3k, H, W) uint8. depth: (N, k, H, W) uint8. pose: (N, P) float32.
         rgb_frame, depth_frame: the newest single frames, (N, 3, H, W) and (N, 1, H, W) uint8 (what a
             frame-once replay stores).
+        ranges: (N, beams) float32 m range-sensor readings (not stacked), or None without the sensor.
+
+    With ``camera=False`` the four image fields are None; with ``depth=False``, ``depth`` and ``depth_frame``.
     """
 
-    rgb: Tensor
-    depth: Tensor
+    rgb: Tensor | None
+    depth: Tensor | None
     pose: Tensor
-    rgb_frame: Tensor
-    depth_frame: Tensor
+    rgb_frame: Tensor | None
+    depth_frame: Tensor | None
+    ranges: Tensor | None = None
 
 
 class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
@@ -155,22 +188,29 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode={render_mode!r}; choose None or 'rgb_array'")
         self.sim_config = build_config(config, world, **shortcuts)
+        if render_mode is not None and not self.sim_config.camera_enabled:
+            raise ConfigError(
+                f"render_mode={render_mode!r} draws the camera view, but the camera is off (camera=False); "
+                "use render_mode=None or turn the camera on"
+            )
         self.device = resolve_device(device)
         self.sim = Simulator(self.sim_config, self.device)
         self.num_envs = num_envs
         self.frame_stack = frame_stack
         self.render_mode = render_mode
-        cam, task_cfg = self.sim_config.camera, self.sim_config.task
+        cam, task_cfg, ranges = self.sim_config.camera, self.sim_config.task, self.sim_config.range_sensor
         h, w, k = cam.height_px, cam.width_px, frame_stack
-        self.single_observation_space = spaces.Dict(
-            {
-                "rgb": spaces.Box(0, 255, (3 * k, h, w), np.uint8),
-                "depth": spaces.Box(0, 255, (k, h, w), np.uint8),
-                "pose": spaces.Box(
-                    *map(np.float32, pose_bounds(task_cfg.pose, self.sim.geometry.half_width_m))
-                ),
-            }
+        obs_spaces: dict[str, spaces.Space] = {}
+        if self.sim_config.camera_enabled:
+            obs_spaces["rgb"] = spaces.Box(0, 255, (3 * k, h, w), np.uint8)
+            if cam.render_depth:
+                obs_spaces["depth"] = spaces.Box(0, 255, (k, h, w), np.uint8)
+        obs_spaces["pose"] = spaces.Box(
+            *map(np.float32, pose_bounds(task_cfg.pose, self.sim.geometry.half_width_m))
         )
+        if ranges.enabled:
+            obs_spaces["ranges"] = spaces.Box(ranges.min_m, ranges.max_m, (ranges.beams,), np.float32)
+        self.single_observation_space = spaces.Dict(obs_spaces)
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, num_envs)
@@ -206,6 +246,25 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         self._needs_reset = res.terminated | res.truncated
         return self._record(res), res.reward, res.terminated, res.truncated, self._info(res)
 
+    def reseed_rows(self, mask: Tensor | np.ndarray, seeds: Tensor | np.ndarray) -> None:
+        """Restart the rows in ``mask`` (N,) bool as fresh envs seeded ``seeds`` (N,) int64 (others ignored).
+
+        The next :meth:`step_tensor` resets those rows (their action is ignored) into the first episode of
+        their new seed: exactly what ``reset_tensor`` gives an env with that seed, so a fixed batch can run
+        more episodes than it has rows (``cuprl evaluate``). Other rows are untouched.
+        """
+        if self._state is None:
+            raise gymnasium.error.ResetNeeded("call reset() before reseed_rows()")
+        mask = torch.as_tensor(mask, dtype=torch.bool, device=self.device)
+        seeds = torch.as_tensor(seeds, dtype=torch.int64, device=self.device)
+        if mask.shape != (self.num_envs,) or seeds.shape != (self.num_envs,):
+            raise ConfigError(
+                f"reseed_rows: mask and seeds must have shape ({self.num_envs},); got {tuple(mask.shape)} "
+                f"and {tuple(seeds.shape)}"
+            )
+        self._state = self.sim.reseed(self._state, mask, seeds)
+        self._needs_reset = self._needs_reset | mask
+
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.reset_tensor(seed)
@@ -231,12 +290,16 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
 
     # ------------------------------------------------------------------ internals
     def _record(self, res: StepResult) -> TensorObs:
-        rgb_frame = res.frames.rgb
-        depth_frame = res.frames.depth[:, None]
-        self._rgb = _push_frame(self._rgb, rgb_frame, res.reset, self.frame_stack)
-        self._depth = _push_frame(self._depth, depth_frame, res.reset, self.frame_stack)
         self._last = res
-        return TensorObs(self._rgb, self._depth, res.pose, rgb_frame, depth_frame)
+        ranges = res.ranges if self.sim_config.range_sensor.enabled else None
+        if res.frames is None:  # camera off
+            return TensorObs(None, None, res.pose, None, None, ranges)
+        rgb_frame = res.frames.rgb
+        depth_frame = res.frames.depth[:, None] if self.sim_config.camera.render_depth else None
+        self._rgb = _push_frame(self._rgb, rgb_frame, res.reset, self.frame_stack)
+        if depth_frame is not None:
+            self._depth = _push_frame(self._depth, depth_frame, res.reset, self.frame_stack)
+        return TensorObs(self._rgb, self._depth, res.pose, rgb_frame, depth_frame, ranges)
 
     def _info(self, res: StepResult) -> dict[str, Any]:
         state = self._state
@@ -257,11 +320,9 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
 
     @staticmethod
     def _to_numpy(obs: TensorObs) -> dict[str, np.ndarray]:
-        return {
-            "rgb": obs.rgb.cpu().numpy(),
-            "depth": obs.depth.cpu().numpy(),
-            "pose": obs.pose.cpu().numpy(),
-        }
+        """The Dict observation: the keys of the observation space, in its order."""
+        out = {name: getattr(obs, name) for name in ("rgb", "depth", "pose", "ranges")}
+        return {name: t.cpu().numpy() for name, t in out.items() if t is not None}
 
 
 class HUAUVNavEnv(gymnasium.Env):
