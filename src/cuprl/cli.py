@@ -19,6 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from cuprl.argtypes import int_in, positive_int
 from cuprl.errors import ConfigError, CuprlError
 
 POSE_FORMAT = "X,Y,Z,YAW[,PITCH] (m, m, m, rad[, rad]; e.g. 3.6,-3.2,2.5,2.39 or 0,0,0.15,0,-0.6)"
@@ -81,24 +82,7 @@ def check_pose_in_arena(world, pose: Sequence[float]) -> None:
         raise ConfigError(f"--pose position ({x}, {y}, {z}) m is inside an obstacle of world '{world.name}'")
 
 
-def _image_size(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 8 <= value <= 1024:
-        raise argparse.ArgumentTypeError(f"{value} must be in [8, 1024] pixels")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
-    return value
+_image_size = int_in(8, 1024, "pixels")
 
 
 def _write_json(path: str, result) -> None:
@@ -421,7 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     render.add_argument(
         "--scale",
-        type=_positive_int,
+        type=positive_int,
         help=f"nearest-neighbour upscale (default {VIEW_SCALE}; {SHEET_SCALE} with --sheet)",
     )
     render.set_defaults(func=cmd_render)
@@ -441,9 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
         "a list when --num-envs has several values; --markdown adds or replaces one table row per result.",
     )
     sim.add_argument(
-        "--num-envs", type=_positive_int, nargs="+", default=[16], help="N, one or more (default 16)"
+        "--num-envs", type=positive_int, nargs="+", default=[16], help="N, one or more (default 16)"
     )
-    sim.add_argument("--steps", type=_positive_int, default=20, help="timed vector steps (default 20)")
+    sim.add_argument("--steps", type=positive_int, default=20, help="timed vector steps (default 20)")
     sim.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
     sim.add_argument("--device", default="auto", help="cpu, cuda or auto (default: auto)")
     sim.add_argument(
@@ -474,10 +458,10 @@ def build_parser() -> argparse.ArgumentParser:
         "4x pair plus OpenCV StereoSGBM), split into render and match time.",
     )
     rend.add_argument(
-        "--num-envs", type=_positive_int, nargs="+", default=[64], help="N, one or more (default 64)"
+        "--num-envs", type=positive_int, nargs="+", default=[64], help="N, one or more (default 64)"
     )
     rend.add_argument(
-        "--frames", type=_positive_int, default=10, help="timed renders of N views (default 10)"
+        "--frames", type=positive_int, default=10, help="timed renders of N views (default 10)"
     )
     rend.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
     rend.add_argument("--device", default="auto", help="cpu, cuda or auto (default: auto)")
@@ -508,12 +492,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("cuprl", "depth-cuprl", "curl-depth", "curl", "sac-cnn-prio", "sac"),
         help="algorithm (default: cuprl)",
     )
-    agent.add_argument("--batch", type=_positive_int, default=170, help="batch size (default 170, ref code)")
+    agent.add_argument("--batch", type=positive_int, default=170, help="batch size (default 170, ref code)")
     agent.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
     agent.add_argument(
-        "--capacity", type=_positive_int, default=100_000, help="replay capacity (default 100000)"
+        "--capacity", type=positive_int, default=100_000, help="replay capacity (default 100000)"
     )
-    agent.add_argument("--repeats", type=_positive_int, default=4, help="timed updates (default 4)")
+    agent.add_argument("--repeats", type=positive_int, default=4, help="timed updates (default 4)")
     agent.add_argument("--device", default="auto", help="cpu, cuda or auto (default: auto)")
     agent.add_argument(
         "--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)"
@@ -552,14 +536,14 @@ def build_parser() -> argparse.ArgumentParser:
     trn.add_argument("--algo", choices=tuple(ALGORITHMS), help="algorithm (required unless --resume)")
     trn.add_argument("--world", help="world name or file (required unless --resume)")
     trn.add_argument(
-        "--steps", type=_positive_int, help="total env steps (required; with --resume: a new total)"
+        "--steps", type=positive_int, help="total env steps (required; with --resume: a new total)"
     )
     trn.add_argument("--seed", type=int, help="seed of env, agent, replay and random actions (default 0)")
     trn.add_argument("--out", help="run directory to create (required unless --resume)")
     trn.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default: auto")
     trn.add_argument(
         "--num-envs",
-        type=_positive_int,
+        type=positive_int,
         help="parallel training envs (default 1; step counts must be multiples of it)",
     )
     trn.add_argument(

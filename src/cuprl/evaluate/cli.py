@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from cuprl.argtypes import count, positive_int
 from cuprl.evaluate.episodes import DEFAULT_BATCH, SCENARIOS
 from cuprl.evaluate.run import DEFAULT_EPISODES
 from cuprl.evaluate.video import VIDEO_FORMATS
@@ -30,23 +31,6 @@ DESCRIPTION = (
 )
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 0")
-    return value
-
-
-def _positive(text: str) -> int:
-    value = _count(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``cuprl evaluate`` arguments."""
     parser.add_argument("--run", required=True, help="run directory written by `cuprl train`")
@@ -54,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", choices=SCENARIOS, help="default: both, air-water then water-air")
     parser.add_argument(
         "--episodes",
-        type=_positive,
+        type=positive_int,
         default=DEFAULT_EPISODES,
         help=f"per scenario (default {DEFAULT_EPISODES})",
     )
@@ -65,12 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="episode i uses reset seed SEED + i (default 0)")
     parser.add_argument(
         "--batch-size",
-        type=_positive,
+        type=positive_int,
         default=DEFAULT_BATCH,
         help=f"envs stepping together (default {DEFAULT_BATCH})",
     )
     parser.add_argument(
-        "--max-steps", type=_positive, help="timeout in steps (default: the run's max_episode_steps)"
+        "--max-steps", type=positive_int, help="timeout in steps (default: the run's max_episode_steps)"
     )
     parser.add_argument(
         "--compile",
@@ -79,7 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="render under torch.compile: faster for long evaluations, slow to build (default: off)",
     )
     parser.add_argument(
-        "--video", type=_count, default=0, metavar="N", help="save the first N episodes to <out>/videos/"
+        "--video", type=count, default=0, metavar="N", help="save the first N episodes to <out>/videos/"
     )
     parser.add_argument(
         "--video-format",
@@ -124,14 +108,14 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--algo", choices=tuple(ALGORITHMS), default="cuprl", help="default: cuprl")
     parser.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="default: paper")
-    parser.add_argument("--episodes", type=_positive, default=1000, help="default 1000")
+    parser.add_argument("--episodes", type=positive_int, default=1000, help="default 1000")
     parser.add_argument("--world", default="pool4-test", help="default: pool4-test")
     parser.add_argument("--scenario", choices=SCENARIOS, default="air-water", help="default: air-water")
     parser.add_argument(
-        "--batch-size", type=_positive, default=DEFAULT_BATCH, help=f"default {DEFAULT_BATCH}"
+        "--batch-size", type=positive_int, default=DEFAULT_BATCH, help=f"default {DEFAULT_BATCH}"
     )
     parser.add_argument(
-        "--max-steps", type=_positive, help="timeout (default: the preset's max_episode_steps)"
+        "--max-steps", type=positive_int, help="timeout (default: the preset's max_episode_steps)"
     )
     parser.add_argument("--device", default="cpu", help="cpu, cuda or auto (default: cpu)")
     parser.add_argument(
