@@ -460,9 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     rend.add_argument(
         "--num-envs", type=positive_int, nargs="+", default=[64], help="N, one or more (default 64)"
     )
-    rend.add_argument(
-        "--frames", type=positive_int, default=10, help="timed renders of N views (default 10)"
-    )
+    rend.add_argument("--frames", type=positive_int, default=10, help="timed renders of N views (default 10)")
     rend.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
     rend.add_argument("--device", default="auto", help="cpu, cuda or auto (default: auto)")
     rend.add_argument(

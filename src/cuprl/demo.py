@@ -397,15 +397,15 @@ DESCRIPTION = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``cuprl demo``'s arguments."""
-    from cuprl.cli import _positive_int
+    from cuprl.argtypes import positive_int
 
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
     parser.add_argument(
-        "--steps", type=_positive_int, default=DEFAULT_STEPS, help=f"training steps (default {DEFAULT_STEPS})"
+        "--steps", type=positive_int, default=DEFAULT_STEPS, help=f"training steps (default {DEFAULT_STEPS})"
     )
     parser.add_argument(
         "--episodes",
-        type=_positive_int,
+        type=positive_int,
         default=DEFAULT_EPISODES,
         help=f"per scenario (default {DEFAULT_EPISODES})",
     )

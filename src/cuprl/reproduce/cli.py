@@ -38,16 +38,16 @@ def _algos(text: str) -> tuple[str, ...]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``cuprl reproduce``'s arguments (defaults None: a rerun takes the unset ones from grid.json)."""
-    from cuprl.cli import _positive_int
+    from cuprl.argtypes import positive_int
     from cuprl.train import PRESETS
 
     parser.add_argument("--table", type=int, choices=tuple(TABLES), help="1: pool4 -> pool4-test; 2: maze")
-    parser.add_argument("--seeds", type=_positive_int, help="K: seeds 0..K-1 per algorithm (default 1)")
+    parser.add_argument("--seeds", type=positive_int, help="K: seeds 0..K-1 per algorithm (default 1)")
     parser.add_argument(
-        "--steps", type=_positive_int, help="training steps per run (default: the paper's, 800000 / 1000000)"
+        "--steps", type=positive_int, help="training steps per run (default: the paper's, 800000 / 1000000)"
     )
     parser.add_argument("--out", help="grid directory (created; an existing grid is resumed)")
-    parser.add_argument("--jobs", type=_positive_int, help="jobs at once (default: 1; with --ray: all)")
+    parser.add_argument("--jobs", type=positive_int, help="jobs at once (default: 1; with --ray: all)")
     parser.add_argument(
         "--ray", metavar="ADDRESS", help="run the jobs as Ray tasks: local (start one here), auto, ray://..."
     )
@@ -59,10 +59,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--set", action="append", default=[], metavar="KEY=VALUE", help="TrainConfig override, as cuprl train"
     )
     parser.add_argument(
-        "--episodes", type=_positive_int, help=f"test episodes per scenario (default {DEFAULT_EPISODES})"
+        "--episodes", type=positive_int, help=f"test episodes per scenario (default {DEFAULT_EPISODES})"
     )
     parser.add_argument(
-        "--eval-max-steps", type=_positive_int, help="test timeout in steps (default: max_episode_steps)"
+        "--eval-max-steps", type=positive_int, help="test timeout in steps (default: max_episode_steps)"
     )
     parser.add_argument("--algos", type=_algos, help=f"comma-separated (default {','.join(TABLE_ALGOS)})")
     parser.add_argument("--device", choices=("auto", "cpu", "cuda"), help="default: auto")
