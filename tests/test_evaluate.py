@@ -321,3 +321,16 @@ def test_cli_bench_eval_writes_json(tmp_path, capsys):
     assert r["episodes"] == 3 and r["env_steps"] == sum(r["counts"].values()) * r["mean_steps"]
     assert r["depth_rendered"] is False and r["time_s"] > 0 and "other_cpu_load_cores" in r["machine"]
     assert "3 episodes in" in capsys.readouterr().out
+
+
+def test_mp4_video_has_one_frame_per_position(tiny_run, tmp_path):
+    imageio = pytest.importorskip("imageio.v2", reason="MP4 needs pip install 'imageio[ffmpeg]'")
+    pytest.importorskip("imageio_ffmpeg", reason="MP4 needs pip install 'imageio[ffmpeg]'")
+    out = tmp_path / "eval"
+    evaluate_run(
+        tiny_run, scenario="air-water", episodes=1, out=out, video=1, video_format="mp4", max_steps=8
+    )
+    (video,) = (out / "videos").glob("*.mp4")
+    frames = imageio.mimread(video)
+    steps = int(np.load(out / "trajectories.npz")["lengths"][0])
+    assert len(frames) == steps and frames[0].ndim == 3

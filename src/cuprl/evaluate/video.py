@@ -21,7 +21,7 @@ from cuprl.evaluate.episodes import EpisodeResults
 VIDEO_FORMATS = ("gif", "mp4")
 FRAME_MS = 100
 """Display time of one frame, ms: one control period (0.2 s) plays at twice real time."""
-MP4_INSTALL = "pip install 'imageio[ffmpeg]'"
+MP4_INSTALL = "pip install 'imageio[ffmpeg]' (or 'cuprl[video]')"
 
 
 def episode_frames(
