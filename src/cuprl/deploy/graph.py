@@ -34,6 +34,7 @@ from cuprl.agents.contrastive import center_crop
 from cuprl.deploy.metadata import OUTPUT_NAMES, policy_metadata
 from cuprl.deploy.runtime import INSTALL_HINT, METADATA_FILE, METADATA_KEY, jit_quiet
 from cuprl.errors import ConfigError
+from cuprl.files import atomic_path
 from cuprl.sim.dynamics import CommandLimits, action_to_command
 
 FORMATS = ("onnx", "torchscript")
@@ -103,15 +104,11 @@ def export_run(run_dir: str | os.PathLike, fmt: str, out: str | os.PathLike) -> 
         torch.zeros(2, agent.pose_dim),
     )
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    try:
+    with atomic_path(out) as tmp:
         if fmt == "onnx":
             _write_onnx(graph, examples, meta, tmp)
         else:
             _write_torchscript(graph, examples, meta, tmp)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
     return out
 
 

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from cuprl.evaluate.episodes import OUTCOMES, EpisodeResults
+from cuprl.files import write_atomic
 
 SUMMARY_FILE, EPISODES_FILE, TRAJECTORIES_FILE, VIDEO_DIR = (
     "summary.json",
@@ -146,7 +147,7 @@ def write_results(results: EpisodeResults, out_dir: str | os.PathLike, **meta: A
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / SUMMARY_FILE).unlink(missing_ok=True)  # an old summary must not vouch for the new files
-    _atomic_write(out / EPISODES_FILE, _episodes_csv(results).encode())
+    write_atomic(out / EPISODES_FILE, _episodes_csv(results).encode())
     buf = io.BytesIO()
     np.savez_compressed(
         buf,
@@ -156,9 +157,9 @@ def write_results(results: EpisodeResults, out_dir: str | os.PathLike, **meta: A
         goal=results.goal.astype(np.float64),
         seeds=results.seeds,
     )
-    _atomic_write(out / TRAJECTORIES_FILE, buf.getvalue())
+    write_atomic(out / TRAJECTORIES_FILE, buf.getvalue())
     summary = summarize(results, **meta)
-    _atomic_write(out / SUMMARY_FILE, (json.dumps(summary, indent=2) + "\n").encode())
+    write_atomic(out / SUMMARY_FILE, (json.dumps(summary, indent=2) + "\n").encode())
     return summary
 
 
@@ -183,13 +184,3 @@ def _episodes_csv(results: EpisodeResults) -> str:
             ]
         )
     return text.getvalue()
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except OSError:
-        tmp.unlink(missing_ok=True)
-        raise

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
 
 from cuprl.errors import CheckpointError, ConfigError
+from cuprl.files import write_atomic
 
 TABLES = {1: ("pool4", "pool4-test", 800_000), 2: ("maze", "maze-test", 1_000_000)}
 """Paper table → (training world, test world, training steps *(paper: ~800 000 pool4, ~1 000 000 maze)*)."""
@@ -224,9 +224,7 @@ def prepare(spec: GridSpec, out: Path) -> None:
         if (out / RUNS_DIR).exists():
             raise ConfigError(f"{out} holds {RUNS_DIR}/ but no {GRID_FILE}; choose a new --out directory")
         out.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{GRID_FILE}.tmp")
-        tmp.write_text(json.dumps(mine, indent=2) + "\n")
-        os.replace(tmp, path)
+        write_atomic(path, json.dumps(mine, indent=2) + "\n")
         return
     theirs = _read_grid(path)
     diff = [k for k in mine if mine[k] != theirs.get(k)]

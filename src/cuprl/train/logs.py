@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import sys
 import time
 import warnings
@@ -13,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from cuprl.errors import CheckpointError
+from cuprl.files import atomic_path
 
 BASE_COLUMNS = ("step", "time_s", "steps_per_s")
 KNOWN_METRICS = (
@@ -59,12 +59,10 @@ class CsvLog:
         self._rewrite(rows[:keep_rows])
 
     def _rewrite(self, rows: list[dict[str, Any]]) -> None:
-        tmp = self.path.with_name(f".{self.path.name}.tmp")
-        with tmp.open("w", newline="") as f:
+        with atomic_path(self.path) as tmp, tmp.open("w", newline="") as f:
             writer = csv.DictWriter(f, self.columns, restval="")
             writer.writeheader()
             writer.writerows(rows)
-        os.replace(tmp, self.path)
         self.file = self.path.open("a", newline="")
         self.writer = csv.DictWriter(self.file, self.columns, restval="")
 

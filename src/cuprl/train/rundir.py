@@ -22,6 +22,7 @@ import torch
 
 from cuprl.config import from_dict
 from cuprl.errors import CheckpointError, ConfigError
+from cuprl.files import atomic_path, write_atomic
 from cuprl.train.config import TrainConfig, config_dict
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.pt"
@@ -67,20 +68,16 @@ def open_run(cfg: TrainConfig | None, out: Path, resume: bool, steps: int | None
 
 
 def _write_config(path: Path, cfg: TrainConfig) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(config_dict(cfg), indent=2) + "\n")
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(config_dict(cfg), indent=2) + "\n")
 
 
 def write_checkpoint(run_dir: Path, state: dict[str, Any]) -> Path:
     """Write ``state`` to ``run_dir/checkpoint.pt`` atomically: a crash mid-write keeps the old one."""
     path = Path(run_dir) / CHECKPOINT_FILE
-    tmp = path.with_name(f".{CHECKPOINT_FILE}.tmp")
     try:
-        torch.save(state, tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            torch.save(state, tmp)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise CheckpointError(
             f"cannot write the checkpoint {path}: {exc} (free disk space or choose another --out); the "
             "previous checkpoint, if any, is intact"
