@@ -82,12 +82,9 @@ def run_sim_config(cfg: Any):
     """The :class:`~cuprl.sim.simulator.SimConfig` of a run's training env (as ``cuprl.train`` builds it)."""
     from cuprl.envs.huauv_nav import build_config
 
-    return build_config(
-        world=cfg.world,
-        image_size=cfg.image_size,
-        dynamics=cfg.dynamics,
-        max_episode_steps=cfg.max_episode_steps,
-    )
+    env = cfg.env_kwargs()
+    env.pop("frame_stack")  # an env argument, not part of the SimConfig
+    return build_config(**env)
 
 
 def policy_metadata(cfg: Any, pose_dim: int, step: int, fmt: str) -> dict[str, Any]:

@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from cuprl.deploy.metadata import run_sim_config
 from cuprl.deploy.runtime import ExportError, ParityError, load_policy
 
 RECORD_ENVS, RECORD_STEPS = 4, 12
@@ -52,9 +51,8 @@ def _record(cfg: Any, agent: Any, steps: int, num_envs: int) -> dict[str, np.nda
         "cuprl/HUAUVNav-v0",
         num_envs=num_envs,
         vectorization_mode="vector_entry_point",
-        config=run_sim_config(cfg),
-        frame_stack=agent.cfg.frame_stack,
         device="cpu",
+        **cfg.env_kwargs(),
     )
     records: dict[str, list[np.ndarray]] = {"rgb": [], "depth": [], "pose": [], "medium": []}
     try:

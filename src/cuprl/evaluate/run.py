@@ -65,20 +65,12 @@ def env_options(cfg, video: bool = False, compile: bool = False) -> dict[str, An
         video: a video is recorded, so the camera must be on even for a state policy.
         compile: render under ``torch.compile`` (faster for long evaluations; tens of seconds to build).
     """
-    agent = cfg.agent_config()
-    options: dict[str, Any] = {
-        "image_size": cfg.image_size,
-        "dynamics": cfg.dynamics,
-        "frame_stack": agent.frame_stack,
-        "compile": compile,
-    }
-    if agent.policy_input == "rgb":
-        options["depth"] = False
-    elif agent.policy_input == "state":
-        options["camera"] = video
-        if agent.range_beams:
-            options["range_sensor"] = True
-    return options
+    options = cfg.env_kwargs(evaluation=True)  # RGB policies: no depth; state: ranges, no camera
+    for key in ("world", "max_episode_steps"):  # evaluate() sets them from its own arguments
+        del options[key]
+    if video:
+        options["camera"] = True
+    return {**options, "compile": compile}
 
 
 def evaluate_run(
