@@ -218,16 +218,14 @@ def cmd_bench_agent(args: argparse.Namespace) -> int:
     agent_cfg = algorithm_config(args.algo)
     with _torch_threads(args.threads):
         update = benchmark_update(args.algo, args.batch, args.image_size, dev, repeats=args.repeats)
-        images = agent_cfg.policy_input != "state"
-        # Store only the frames the algorithm reads: its policy input and its contrastive pair.
         replay_cfg = ReplayConfig(
             capacity=args.capacity,
             prioritized=agent_cfg.prioritized,
-            store_rgb=images and (agent_cfg.policy_input == "rgb" or "rgb" in agent_cfg.contrastive),
-            store_depth=images and (agent_cfg.policy_input == "depth" or "depth" in agent_cfg.contrastive),
+            store_rgb=agent_cfg.reads_rgb,
+            store_depth=agent_cfg.reads_depth,
         )
         hw = (args.image_size, args.image_size)
-        ranges = 0 if images else agent_cfg.range_beams
+        ranges = agent_cfg.range_beams if agent_cfg.policy_input == "state" else 0
         sample = benchmark_sample(
             replay_cfg, hw, args.batch, device=dev, repeats=args.repeats * 5, ranges_dim=ranges
         )

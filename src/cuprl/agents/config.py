@@ -215,6 +215,16 @@ class AgentConfig:
         return self.crop_size if self.crop_size is not None else self.image_size
 
     @property
+    def reads_rgb(self) -> bool:
+        """The updates read RGB frames (policy input or contrastive pair): the replay must store them."""
+        return self.policy_input != "state" and (self.policy_input == "rgb" or "rgb" in self.contrastive)
+
+    @property
+    def reads_depth(self) -> bool:
+        """The updates read depth frames (policy input or contrastive pair): the replay must store them."""
+        return self.policy_input != "state" and (self.policy_input == "depth" or "depth" in self.contrastive)
+
+    @property
     def in_channels(self) -> int:
         """Channels of the policy input stack (3k for RGB, k for depth; 0 for state)."""
         return {"rgb": 3 * self.frame_stack, "depth": self.frame_stack, "state": 0}[self.policy_input]

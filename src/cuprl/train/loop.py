@@ -121,15 +121,14 @@ class _Run:
         action_dim = self.env.single_action_space.shape[0]
         self.agent = Agent(self.agent_cfg, pose_dim, action_dim, self.device, seed=cfg.seed)
         a = self.agent_cfg
-        images = a.policy_input != "state"
         replay_cfg = ReplayConfig(
             capacity=cfg.replay_capacity,
             prioritized=a.prioritized,
             # β reaches 1 at the run's last update (ours; the ref code anneals over 100 000 samples)
             beta_steps=max(1, (cfg.steps - cfg.update_after_steps) * cfg.updates_per_step),
             frame_stack=a.frame_stack,
-            store_rgb=images and (a.policy_input == "rgb" or "rgb" in a.contrastive),
-            store_depth=images and (a.policy_input == "depth" or "depth" in a.contrastive),
+            store_rgb=a.reads_rgb,
+            store_depth=a.reads_depth,
         )
         self.replay = ReplayBuffer.for_env(replay_cfg, self.env, seed=cfg.seed)
         self.action_gen = torch.Generator(device=self.device)
