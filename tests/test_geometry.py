@@ -719,3 +719,51 @@ def test_axis_aligned_rays_leave_the_arena_through_a_wall_or_the_sky():
     scene = SceneGeometry.from_world(empty_with(Box((2.0, 0.0, 1.0), (0.5, 0.5, 0.5))))
     t, s = scene.nearest(v3(np.array([0.0, 0.0, 1.0])), v3(np.array([1.0, 0.0, 0.0])))
     assert (float(t), float(s)) == (pytest.approx(1.5), 0.0)
+
+
+# ---------------------------------------------------------------------- half-space culling
+@settings(max_examples=40, deadline=None)
+@given(prim=primitives(), rpy=rpys, center=points(-2.0, 2.0))
+def test_z_range_is_the_lowest_and_highest_point_of_the_surface(prim, rpy, center):
+    kind, size = prim
+    spacing = 0.01
+    scene = SceneGeometry.from_world(empty_with(world_primitive(kind, size, center, rpy)))
+    rot = np.eye(3) if kind == "sphere" else rpy_to_matrix(rpy)
+    z = (surface_samples(kind, size, spacing) @ rot.T + center)[:, 2]
+    lo, hi = scene.primitives[0].z_range
+    # The samples lie on the surface and come within a spacing of its extreme points.
+    assert lo <= z.min() + 1e-9 and hi >= z.max() - 1e-9
+    assert lo >= z.min() - spacing and hi <= z.max() + spacing
+
+
+@pytest.mark.parametrize("name", ["pool4", "maze"])
+@pytest.mark.parametrize("side", [1, -1])
+def test_rays_leaving_the_surface_hit_the_same_thing_against_only_the_primitives_on_their_side(name, side):
+    # The surface optics trace the rays that leave z = 0 against the primitives reaching their side.
+    scene = scene_of(name)
+    kept = scene.in_half_space(side)
+    assert 0 < len(kept) <= scene.num_obstacles
+    g = np.random.default_rng(5 if side > 0 else 6)
+    n = 4000
+    o = np.zeros((n, 3))
+    o[:, :2] = g.uniform(-4.8, 4.8, (n, 2))
+    o = o[scene.obstacle_sdf(torch.as_tensor(o)).numpy() > 1e-3]  # on the surface, outside the obstacles
+    d = unit(g.normal(size=(len(o), 3)))
+    d[:, 2] = side * np.abs(d[:, 2])
+    full = scene.nearest(v3(o), v3(d))
+    culled = scene.nearest(v3(o), v3(d), half_space=side)
+    assert torch.equal(full[0], culled[0]) and torch.equal(full[1], culled[1])
+    hits = full[1] >= 0
+    assert hits.float().mean() > 0.5
+    normal, local = scene.surface_frame(v3(o), v3(d), full[0], full[1])
+    normal_c, local_c = scene.surface_frame(v3(o), v3(d), full[0], full[1], half_space=side)
+    assert all(torch.equal(a, b) for a, b in zip((*normal, *local), (*normal_c, *local_c)))
+
+
+def test_maze_beams_are_culled_below_the_surface():
+    scene = scene_of("maze")
+    below = scene.in_half_space(-1)
+    assert len(below) == 8  # the seven upright boxes and the pole reach the floor; the beams do not
+    assert set(scene.in_half_space(1)) == set(range(scene.num_obstacles))
+    with pytest.raises(ValueError, match="half_space"):
+        scene.in_half_space(0)

@@ -13,6 +13,7 @@ one broadcast shape ``(...)`` inside this module, to keep every operation elemen
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,9 @@ WALL = 0
 FLOOR = 1
 
 EPS_T = 1e-4  # m: hits closer than this along the ray are ignored (self-intersection guard)
+# m: a primitive counts as reaching a half-space z >= 0 or z <= 0 if it comes this close to it, so that
+# rounding at the water surface never culls a primitive a ray can touch there.
+HALF_SPACE_SLACK_M = 1e-3
 BIG = 1e6  # m: stands for "no hit"; finite so that sums and products stay NaN-free
 
 V3 = tuple[Tensor, Tensor, Tensor]
@@ -66,6 +70,19 @@ class Primitive:
         if self.rot is None:
             return d
         return tuple(_dot3(d, row) for row in self.rot)  # type: ignore[return-value]
+
+    @property
+    def z_range(self) -> tuple[float, float]:
+        """(lowest, highest) world z of the primitive, m (exact for its shape and orientation)."""
+        axis = (0.0, 0.0, 1.0) if self.rot is None else self.rot[2]  # world z in local axes
+        if self.kind == "box":
+            half = sum(abs(a) * h for a, h in zip(axis, self.size))
+        elif self.kind == "cylinder":
+            radius, half_length = self.size[0], self.size[1]
+            half = abs(axis[2]) * half_length + radius * math.sqrt(max(0.0, 1.0 - axis[2] * axis[2]))
+        else:
+            half = self.size[0]
+        return self.center[2] - half, self.center[2] + half
 
 
 def _dot3(v: V3, coeffs: tuple[float, float, float]) -> Tensor:
@@ -299,8 +316,30 @@ class SceneGeometry:
             return torch.zeros((0, 3, *o[0].shape), device=o[0].device, dtype=o[0].dtype)
         return torch.stack([torch.stack(prim.point_to_local(o)) for prim in self.primitives])
 
+    def in_half_space(self, half_space: int | None) -> tuple[int, ...]:
+        """Indices of the primitives that reach into z >= 0 (``half_space`` +1) or z <= 0 (-1); all if None.
+
+        A ray that stays on one side of the water surface can only hit these: the surface optics'
+        secondary rays all start on the surface and move away from it.
+        """
+        if half_space is None:
+            return tuple(range(self.num_obstacles))
+        if half_space not in (1, -1):
+            raise ValueError(f"half_space must be +1 (z >= 0), -1 (z <= 0) or None, got {half_space!r}")
+        slack = HALF_SPACE_SLACK_M
+        return tuple(
+            k
+            for k, prim in enumerate(self.primitives)
+            if (prim.z_range[1] > -slack if half_space > 0 else prim.z_range[0] < slack)
+        )
+
     def nearest(
-        self, o: V3, d: V3, local_origins: Tensor | None = None, t_min: Tensor | float = EPS_T
+        self,
+        o: V3,
+        d: V3,
+        local_origins: Tensor | None = None,
+        t_min: Tensor | float = EPS_T,
+        half_space: int | None = None,
     ) -> tuple[Tensor, Tensor]:
         """Distance and id of the nearest surface along world rays.
 
@@ -310,12 +349,15 @@ class SceneGeometry:
             local_origins: ``local_origins(o)``, if already computed.
             t_min: (...) or scalar m: hits at or before it are ignored (see :func:`ray_box`). The arena
                 is always left beyond it, since every ray starts inside.
+            half_space: +1 or -1 if every ray (from ``t_min`` on) stays in z >= 0 or z <= 0: only the
+                primitives reaching that side are tested (:meth:`in_half_space`). The caller vouches.
 
         Returns:
             (t, surface), each (...): see :class:`Hit`.
         """
         best_t, best_s = self._arena(o, d)
-        for k, prim in enumerate(self.primitives):
+        for k in self.in_half_space(half_space):
+            prim = self.primitives[k]
             lo = prim.point_to_local(o) if local_origins is None else tuple(local_origins[k])
             ld = prim.dir_to_local(d)
             if prim.kind == "box":
@@ -329,11 +371,14 @@ class SceneGeometry:
             best_s = torch.where(closer, float(prim.index), best_s)
         return best_t, best_s
 
-    def surface_frame(self, o: V3, d: V3, t: Tensor, surface: Tensor) -> tuple[V3, V3]:
+    def surface_frame(
+        self, o: V3, d: V3, t: Tensor, surface: Tensor, half_space: int | None = None
+    ) -> tuple[V3, V3]:
         """Normal and texture-space point where each ray meets the surface :meth:`nearest` found.
 
         Recomputing these for the one winning surface is far cheaper than carrying them through the
-        search over every primitive.
+        search over every primitive. ``half_space`` as given to :meth:`nearest`: only those primitives
+        can be the surface.
 
         Returns:
             (normal, local): 3 x (...) unit world normals facing the ray (zeros for sky), and hit points
@@ -352,7 +397,8 @@ class SceneGeometry:
             torch.where(on_floor, 1.0, zeros),
         ]
         local = list(point)
-        for prim in self.primitives:
+        for k in self.in_half_space(half_space):
+            prim = self.primitives[k]
             here = surface == float(prim.index)
             lp = prim.point_to_local(point)
             n_local = _surface_normal(prim, lp)
