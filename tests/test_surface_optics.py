@@ -197,14 +197,17 @@ def test_depth_sees_the_surface_only_when_asked(plain_world):
 
 
 def linear_radiance(camera: Camera, pos, yaw, pitch, goal) -> tuple[torch.Tensor, ...]:
-    """The renderer's radiance before gamma and quantization (its stages, in order)."""
-    looks = camera.fixed_appearance(pos.shape[0])
-    rays = camera._trace(pos, yaw, pitch, goal, camera._origins(_split(pos)))
-    mirrored = camera._origins(_split(pos * torch.tensor([1.0, 1.0, -1.0])))
-    rays = torch.cat([rays, camera._bounce(pos, yaw, pitch, goal, rays, mirrored)])
-    surfaces = camera._surfaces(pos, yaw, pitch, rays)
-    d = rotate_rays(camera._rays, yaw, pitch)
-    return camera._radiance(_split(pos), d, rays, surfaces, _Looks(*(getattr(looks, n) for n in _LOOKS)))
+    """The renderer's radiance before gamma and quantization: the straight ray's, or where the ray
+    crosses the surface, that of the two rays it splits into there."""
+    looks = [getattr(camera.fixed_appearance(pos.shape[0]), name) for name in _LOOKS]
+    o, d = _split(pos), rotate_rays(camera._rays, yaw, pitch)
+    rays = camera._trace_impl(pos, yaw, pitch, goal, camera.geometry.local_origins(o))
+    straight = camera._straight_radiance(
+        o, d, rays, camera._surfaces_impl(pos, yaw, pitch, rays), _Looks(*looks)
+    )
+    split = camera._dense_split_radiance(pos, yaw, pitch, goal, *looks)
+    crosses = optics.crosses_surface(o[2], d[2], rays[0])
+    return tuple(torch.where(crosses, b, a) for a, b in zip(straight, split))
 
 
 @pytest.mark.parametrize("world_name", ["pool4", "maze"])

@@ -25,6 +25,11 @@ from cuprl.sim.randomization import Appearance, fixed_appearance
 GOAL_HALF_M = 0.05  # the goal marker is a 0.1 m cube (SPEC §2)
 GOAL_COLOR = (0.9, 0.05, 0.05)
 GOAL_SURFACE = -2.0  # surface id of the goal marker in the trace buffer
+# Inductor fuses at most 64 nodes into one kernel by default; a stage here is hundreds of elementwise
+# nodes per pixel, and cut into 64-node kernels it passes dozens of intermediate buffers through memory.
+# Measured on maze (N = 256, 2 threads, before the half-space culling): the render with surface optics
+# went from 2.44x to 1.79x the optics-off time.
+_INDUCTOR = {"max_fusion_size": 1024}
 
 
 @dataclass(frozen=True)
@@ -153,13 +158,14 @@ class Camera:
        whose ray stays in its medium with them.
     4. With surface optics and RGB on, the pixels whose ray meets the water surface z = 0 before its hit
        (typically 30-50% of them) are gathered into a flat list of one-pixel views and re-shaded there:
-       ``bounce`` traces their reflected ray (from the camera mirrored in z = 0, so it shares one origin
-       per env) and refracted ray (from the crossing point); ``surfaces`` frames both hits; ``colors``
-       mixes their radiance by Fresnel reflectance, each attenuated over its own water length (SPEC §5),
-       and the result overwrites those pixels. These stages are compiled for any number of pixels.
+       ``split`` traces the upward and downward rays leaving the crossing point (reflected and
+       refracted), each against the primitives on its side of the surface only; ``paint`` frames both
+       hits and mixes their radiance by Fresnel reflectance, each attenuated over its own water length
+       (SPEC §5), and the result overwrites those pixels. These two stages are compiled for any number
+       of pixels.
 
-    :meth:`_render_dense` runs the same stages with every pixel as a crossing candidate: the plain
-    reference that the gathered rendering must reproduce.
+    :meth:`_render_dense` computes the split for every pixel with no primitive culled, uncompiled: the
+    plain reference that the gathered rendering must reproduce.
 
     Args:
         geometry: the world's geometry.
@@ -191,17 +197,17 @@ class Camera:
         self._rays = body_rays(cfg, self.device)
         self._bounces = cfg.surface_optics and cfg.render_rgb
         self._fixed: dict[int, Appearance] = {}
-        compile_ = (lambda fn: torch.compile(fn, dynamic=False)) if compile else (lambda fn: fn)
+        compile_ = (
+            (lambda fn: torch.compile(fn, dynamic=False, options=_INDUCTOR)) if compile else (lambda fn: fn)
+        )
         self._origins = compile_(geometry.local_origins)
         self._trace = compile_(self._trace_impl)
         self._surfaces = compile_(self._surfaces_impl)
         self._image = compile_(self._image_impl)
-        self._bounce = compile_(self._bounce_impl)  # every pixel's bounces: the dense reference only
         # The number of crossing pixels changes with every render; the renderer marks it dynamic (and
         # only it: ``dynamic=True`` would also turn the scene's constants into inputs, 2x slower).
-        compile_any = torch.compile if compile else (lambda fn: fn)
-        self._bounce_at = compile_any(self._bounce_at_impl)
-        self._surfaces_at = compile_any(self._surfaces_at_impl)
+        compile_any = (lambda fn: torch.compile(fn, options=_INDUCTOR)) if compile else (lambda fn: fn)
+        self._split_at = compile_any(self._split_at_impl)
         self._paint_at = compile_any(self._paint_at_impl)
 
     @classmethod
@@ -275,14 +281,13 @@ class Camera:
         surfaces = self._surfaces(pos, yaw, pitch, rays) if self.cfg.render_rgb else None
         rgb, depth, depth_m, crosses = self._image(pos, yaw, pitch, rays, surfaces, *looks)
         if self._bounces:
-            pixels = crosses.flatten().nonzero().squeeze(1)  # (K,) flat indices into (N, M)
+            pixels = crosses.nonzero()  # (K, 2) (view, pixel) indices into (N, M)
             # Nothing to re-shade (a view from above the water, looking up) is common; it also keeps
             # the compiled stages from building a variant for zero pixels.
             if pixels.numel() > 0:
                 torch._dynamo.maybe_mark_dynamic(pixels, 0)  # one build for every count (K >= 2)
-                paths = self._bounce_at(pixels, pos, yaw, pitch, goal, rays)
-                surfaces = self._surfaces_at(pixels, pos, yaw, pitch, paths)
-                self._paint_at(rgb, pixels, pos, yaw, pitch, paths, surfaces, *looks)
+                split = self._split_at(pixels, pos, yaw, pitch, goal)
+                self._paint_at(rgb, pixels, pos, yaw, pitch, split, *looks)
         return rgb, depth, depth_m
 
     def _render_dense(
@@ -290,20 +295,33 @@ class Camera:
     ) -> tuple[Tensor, ...]:
         """:meth:`_render_chunk` with the surface optics computed for every pixel (the plain reference).
 
-        The reflected and refracted rays of the pixels that do not cross the surface are placeholders
-        that the shading weighs out. For tests and benchmarks.
+        Every pixel's ray is split at the surface as if it crossed there, with no primitive culled,
+        and the crossing pixels take the result. For tests and benchmarks; not compiled.
         """
-        rays = self._trace(pos, yaw, pitch, goal, self._origins(_split(pos)))
+        rays = self._trace_impl(pos, yaw, pitch, goal, self.geometry.local_origins(_split(pos)))
+        surfaces = self._surfaces_impl(pos, yaw, pitch, rays) if self.cfg.render_rgb else None
+        rgb, depth, depth_m, crosses = self._image_impl(pos, yaw, pitch, rays, surfaces, *looks)
         if self._bounces:
-            mirrored = self._origins(_split(pos * torch.tensor([1.0, 1.0, -1.0], device=pos.device)))
-            rays = torch.cat([rays, self._bounce(pos, yaw, pitch, goal, rays, mirrored)])
-        surfaces = self._surfaces(pos, yaw, pitch, rays) if self.cfg.render_rgb else None
-        return self._image(pos, yaw, pitch, rays, surfaces, *looks)[:3]
+            n, h, w = rgb.shape[0], self.cfg.height_px, self.cfg.width_px
+            colors = torch.stack(
+                [to_srgb_u8(c) for c in self._dense_split_radiance(pos, yaw, pitch, goal, *looks)], 1
+            )
+            rgb = torch.where(crosses.reshape(n, 1, h, w) > 0, colors.reshape(n, 3, h, w), rgb)
+        return rgb, depth, depth_m
+
+    def _dense_split_radiance(self, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor, *looks) -> tuple:
+        """Linear (R, G, B), each (N, M): every pixel's ray split at the surface (meaningful where it
+        crosses it), traced against every primitive. The reference for the gathered stages."""
+        d = rotate_rays(self._rays, yaw, pitch)
+        split = self._split_impl(pos, d, goal, cull=False)
+        return self._split_radiance(pos, d, split, _Looks(*looks), cull=False)
 
     # ------------------------------------------------------------------ stages
-    def _cast(self, o, d, goal: Tensor, origins: Tensor | None, t_min) -> tuple[Tensor, Tensor]:
+    def _cast(
+        self, o, d, goal: Tensor, origins: Tensor | None, t_min, half_space: int | None = None
+    ) -> tuple[Tensor, Tensor]:
         """Nearest hit among the world and the goal marker: (t, surface id), each (N, M)."""
-        t, surface = self.geometry.nearest(o, d, origins, t_min)
+        t, surface = self.geometry.nearest(o, d, origins, t_min, half_space)
         half = (GOAL_HALF_M, GOAL_HALF_M, GOAL_HALF_M)
         goal_t, _ = ray_box(tuple(o[i] - goal[:, i : i + 1] for i in range(3)), d, half, t_min)
         on_goal = goal_t < t
@@ -319,65 +337,13 @@ class Camera:
         d = rotate_rays(self._rays, yaw, pitch)  # 3 x (N, M)
         return torch.stack(self._cast(_split(pos), d, goal, origins, EPS_T))
 
-    def _bounce_impl(
-        self,
-        pos: Tensor,
-        yaw: Tensor,
-        pitch: Tensor,
-        goal: Tensor,
-        rays: Tensor,
-        mirrored_origins: Tensor | None,
-        body=None,
-    ) -> Tensor:
-        """Hits of the reflected and refracted rays at the surface, packed as (4, N, M).
+    def _surfaces_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, rays: Tensor) -> Tensor:
+        """(7, N, M) normal, texture-space point and material row of every pixel's primary hit."""
+        d = rotate_rays(self._rays, yaw, pitch)
+        return torch.stack(self._surface(_split(pos), d, rays[0], rays[1]))
 
-        Args:
-            pos, yaw, pitch, goal: the views, as in :meth:`render`.
-            rays: (2, N, M) primary hits (:meth:`_trace_impl`).
-            mirrored_origins: (P, 3, N, 1) the mirrored cameras in every primitive's frame, or None to
-                transform them per pixel.
-            body: 3 x (N, M) body-frame rays, one set per view; the camera's pixels if None.
-
-        Rows: reflected (t, surface), t counted from the camera, so it is the whole path length;
-        refracted (t, surface), t counted from the crossing point. Rows of pixels whose ray stays in its
-        medium are placeholders that the image stage ignores.
-        """
-        d = rotate_rays(self._rays if body is None else body, yaw, pitch)
-        o = _split(pos)
-        path = _SurfacePaths(o, d, rays[0])
-        # The reflection of a ray is the straight line from the camera's mirror image through the
-        # crossing point, so it shares one origin per env (cheap local transforms); it starts at s.
-        o_m = (o[0], o[1], -o[2])
-        t_min = torch.where(path.crosses, path.s, EPS_T)
-        reflected = self._cast(o_m, optics.mirror(d), goal, mirrored_origins, t_min)
-        refracted = self._cast(path.point, path.d_t, goal, None, EPS_T)
-        return torch.stack([*reflected, *refracted])
-
-    def _surfaces_impl(self, pos: Tensor, yaw: Tensor, pitch: Tensor, rays: Tensor, body=None) -> Tensor:
-        """Normal, texture-space point and material row of the hits each pixel sees.
-
-        Args:
-            rays: (2, N, M) primary hits, or (6, N, M) with the bounced ones (:meth:`_bounce_impl`).
-            body: 3 x (N, M) body-frame rays, one set per view; the camera's pixels if None.
-
-        Returns:
-            (7, N, M) for the primary hit alone, or (14, N, M) with surface optics: the transmitted path
-            (the primary hit where the ray stays in its medium, else the refracted hit), then the
-            reflected path.
-        """
-        d = rotate_rays(self._rays if body is None else body, yaw, pitch)
-        o = _split(pos)
-        if rays.shape[0] == 2:
-            return torch.stack(self._surface(o, d, rays[0], rays[1]))
-        path = _SurfacePaths(o, d, rays[0])
-        o_a, d_a, t_a, s_a = path.transmitted(rays)
-        o_m = (o[0], o[1], -o[2])
-        return torch.stack(
-            [*self._surface(o_a, d_a, t_a, s_a), *self._surface(o_m, optics.mirror(d), rays[2], rays[3])]
-        )
-
-    def _surface(self, o, d, t: Tensor, surface: Tensor) -> list[Tensor]:
-        normal, local = self.geometry.surface_frame(o, d, t, surface)
+    def _surface(self, o, d, t: Tensor, surface: Tensor, half_space: int | None = None) -> list[Tensor]:
+        normal, local = self.geometry.surface_frame(o, d, t, surface, half_space)
         label = torch.full_like(surface, -1.0)
         for s_id, mat_row in enumerate(self._labels):
             label = torch.where(surface == float(s_id), float(mat_row), label)
@@ -392,16 +358,18 @@ class Camera:
         surfaces: Tensor | None,
         *looks: Tensor,
     ) -> tuple[Tensor, Tensor, Tensor, Tensor | None]:
-        """Depth and RGB images, and which pixels cross the water surface.
+        """Depth and RGB images along the straight primary rays, and which pixels cross the surface.
 
         Args:
-            rays: (2, N, M) primary hits, or (6, N, M) with the bounced ones.
-            surfaces: (7 or 14, N, M) from :meth:`_surfaces_impl`; None without RGB.
+            rays: (2, N, M) primary hits.
+            surfaces: (7, N, M) from :meth:`_surfaces_impl`; None without RGB.
             looks: the :class:`Appearance` fields, in :data:`_LOOKS` order.
 
         Returns:
-            (rgb, depth, depth_m, crosses): :class:`Frames` fields, and (N, M) bool, the pixels whose
-            primary ray meets the surface before its hit (None without surface optics or RGB).
+            (rgb, depth, depth_m, crosses): :class:`Frames` fields, and (N, M) float32, 1 for the pixels
+            whose primary ray meets the surface before its hit, else 0 (None without surface optics or
+            RGB). With surface optics the RGB of those pixels is still the straight ray's: the crossing
+            stages overwrite it.
         """
         cfg = self.cfg
         n, h, w = pos.shape[0], cfg.height_px, cfg.width_px
@@ -410,12 +378,12 @@ class Camera:
         t, surface = rays[0], rays[1]
         crosses = None
         if cfg.depth_sees_surface or self._bounces:
-            s, crosses = optics.surface_crossing(o[2], d[2], t)
+            crosses = optics.crosses_surface(o[2], d[2], t)
 
         if cfg.render_depth:
             visible = surface != float(SKY)
             if cfg.depth_sees_surface:  # the Gazebo behaviour: the water plane is a depth surface
-                t = torch.where(crosses, s, t)
+                t = torch.where(crosses, optics.surface_distance(o[2], d[2])[0], t)
                 visible = visible | crosses
             axis = rotate_rays(self._axis, yaw, pitch)  # 3 x (N, 1)
             along_axis = t * (d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2])
@@ -427,50 +395,71 @@ class Camera:
             depth_m = torch.empty(n, 0, 0, dtype=torch.float32, device=pos.device)
 
         if cfg.render_rgb:
-            radiance = self._radiance(o, d, rays, surfaces, _Looks(*looks))
+            radiance = self._straight_radiance(o, d, rays, surfaces, _Looks(*looks))
             rgb = torch.stack([to_srgb_u8(c) for c in radiance], 1).reshape(n, 3, h, w)
         else:
             rgb = torch.empty(n, 0, 0, 0, dtype=torch.uint8, device=pos.device)
-        return rgb, depth, depth_m, (crosses if self._bounces else None)
+        # A float mask: stored as bool, it made this fused stage ~25% slower (measured on pool4).
+        return rgb, depth, depth_m, (crosses.float() if self._bounces else None)
+
+    def _straight_radiance(self, o, d, rays: Tensor, surfaces: Tensor, looks) -> tuple:
+        """Linear (R, G, B), each (N, M), along the straight primary rays: the primary hit's radiance
+        over the water the ray passes through (by geometry)."""
+        j = self._shade(o, d, rays[0], rays[1], surfaces, looks)
+        return optics.attenuate(j, optics.water_path_length(o[2], d[2], rays[0]), looks.water)
 
     # ------------------------------------------------------------------ the crossing pixels
-    # Each stage takes ``pixels`` (K,) int64, flat indices into the (N, M) images, and the per-view
-    # inputs of the whole chunk; it gathers one one-pixel view per crossing pixel (shapes (K, 1)) and
-    # runs the dense stage's code on them.
-    def _pixel_views(self, pixels: Tensor, *per_view: Tensor) -> tuple:
-        """(env, pix, body, *gathered): (K,) view and pixel indices, 3 x (K, 1) body rays, and each
-        ``per_view`` tensor's rows for the K pixels."""
-        m = self._rays[0].shape[0]
-        env, pix = pixels // m, pixels % m
-        body = tuple(r[pix, None] for r in self._rays)
-        return (env, pix, body, *(x[env] for x in per_view))
+    # Where a primary ray meets the surface z = 0 it splits into an upward and a downward ray, both
+    # starting at the crossing point (SPEC §5.2): from air, the reflection goes up and the refraction
+    # down; from water, the refraction goes up (or nowhere, past Snell's window) and the reflection
+    # down. Each stays on its side of the surface, so it is traced against only the primitives that
+    # reach that side (``cull``): in maze, the beams are all above the water.
+    def _split_impl(self, pos: Tensor, d, goal: Tensor, cull: bool = True) -> Tensor:
+        """Hits of the upward and downward rays, packed as (4, N, M): (t, surface) each, t in m from
+        the crossing point.
 
-    def _bounce_at_impl(
-        self,
-        pixels: Tensor,
-        pos: Tensor,
-        yaw: Tensor,
-        pitch: Tensor,
-        goal: Tensor,
-        rays: Tensor,
-    ) -> Tensor:
-        """Primary, reflected and refracted hits of the K pixels, packed as (6, K, 1) (:meth:`_bounce_impl`).
-
-        ``rays`` is the chunk's (2, N, M) primary trace. The mirrored camera's position in each
-        primitive's frame is recomputed per pixel: a few multiply-adds, measured cheaper than gathering
-        the per-view table (maze: 421 -> 326 ms per 256 views).
+        Args:
+            pos, goal: (N, 3) the views, as in :meth:`render`.
+            d: 3 x (N, M) world directions of their primary rays.
+            cull: trace each ray against the primitives on its side only. Exact for the pixels that
+                cross the surface; the rows of the others are placeholders.
         """
-        env, pix, body, pos, yaw, pitch, goal = self._pixel_views(pixels, pos, yaw, pitch, goal)
-        primary = rays[:, env, pix, None]
-        bounced = self._bounce_impl(pos, yaw, pitch, goal, primary, None, body)
-        return torch.cat([primary, bounced])
+        path = _SurfacePaths(_split(pos), d)
+        up = self._cast(path.point, path.up, goal, None, EPS_T, 1 if cull else None)
+        down = self._cast(path.point, path.down, goal, None, EPS_T, -1 if cull else None)
+        return torch.stack([*up, *down])
 
-    def _surfaces_at_impl(
-        self, pixels: Tensor, pos: Tensor, yaw: Tensor, pitch: Tensor, paths: Tensor
-    ) -> Tensor:
-        """(14, K, 1) surface frames of the K pixels' two paths (:meth:`_surfaces_impl`)."""
-        _, _, body, pos, yaw, pitch = self._pixel_views(pixels, pos, yaw, pitch)
-        return self._surfaces_impl(pos, yaw, pitch, paths, body)
+    def _split_radiance(self, pos: Tensor, d, split: Tensor, looks, cull: bool = True) -> tuple:
+        """Linear (R, G, B), each (N, M), arriving at the camera from the two rays of
+        :meth:`_split_impl`, mixed by the surface's Fresnel reflectance, each attenuated over its own
+        water length (SPEC §5)."""
+        path = _SurfacePaths(_split(pos), d)
+        colors = []
+        for d_i, t, surface, side in ((path.up, split[0], split[1], 1), (path.down, split[2], split[3], -1)):
+            frame = self._surface(path.point, d_i, t, surface, side if cull else None)
+            colors.append(self._shade(path.point, d_i, t, surface, frame, looks))
+        # Water before the split: the camera's own leg, if it is under water. The upward ray then runs
+        # in air; the downward one adds its whole length.
+        before = torch.where(path.from_water, path.s, 0.0)
+        i_up = optics.attenuate(colors[0], before, looks.water)
+        i_down = optics.attenuate(colors[1], before + split[2], looks.water)
+        w_up = path.up_weight
+        return tuple(w_up * a + (1.0 - w_up) * b for a, b in zip(i_up, i_down))
+
+    # Each gathered stage takes ``pixels`` (K, 2) int64, (view, pixel) indices into the (N, M) images,
+    # and the per-view inputs of the whole chunk; it gathers one one-pixel view per crossing pixel
+    # (shapes (K, 1)) and runs the dense code on them.
+    def _pixel_views(self, pixels: Tensor, yaw: Tensor, pitch: Tensor, *per_view: Tensor) -> tuple:
+        """(env, pix, d, *gathered): (K,) view and pixel indices, 3 x (K, 1) world ray directions, and
+        each ``per_view`` tensor's rows for the K pixels."""
+        env, pix = pixels[:, 0], pixels[:, 1]
+        body = tuple(r[pix, None] for r in self._rays)
+        return (env, pix, rotate_rays(body, yaw[env], pitch[env]), *(x[env] for x in per_view))
+
+    def _split_at_impl(self, pixels: Tensor, pos: Tensor, yaw: Tensor, pitch: Tensor, goal: Tensor) -> Tensor:
+        """(4, K, 1) :meth:`_split_impl` of the K crossing pixels."""
+        _, _, d, pos, goal = self._pixel_views(pixels, yaw, pitch, pos, goal)
+        return self._split_impl(pos, d, goal)
 
     def _paint_at_impl(
         self,
@@ -479,15 +468,14 @@ class Camera:
         pos: Tensor,
         yaw: Tensor,
         pitch: Tensor,
-        paths: Tensor,
-        surfaces: Tensor,
+        split: Tensor,
         *looks: Tensor,
     ) -> None:
-        """Overwrite the K pixels of ``rgb`` (N, 3, H, W) uint8 with their reflection and refraction mixed
-        (:meth:`_radiance`), in place."""
-        env, pix, body, pos, yaw, pitch, *looks = self._pixel_views(pixels, pos, yaw, pitch, *looks)
-        radiance = self._radiance(_split(pos), rotate_rays(body, yaw, pitch), paths, surfaces, _Looks(*looks))
-        colors = torch.stack([to_srgb_u8(c[:, 0]) for c in radiance], 1)  # (K, 3)
+        """Overwrite the K pixels of ``rgb`` (N, 3, H, W) uint8 with :meth:`_split_radiance`, in place."""
+        env, pix, d, pos, *looks = self._pixel_views(pixels, yaw, pitch, pos, *looks)
+        radiance = self._split_radiance(pos, d, split, _Looks(*looks))
+        # One (K, 3) scatter: a scatter per channel would make inductor compute the radiance three times.
+        colors = torch.stack([to_srgb_u8(c[:, 0]) for c in radiance], 1)
         rgb.view(rgb.shape[0], 3, -1)[env, :, pix] = colors
 
     @property
@@ -496,31 +484,10 @@ class Camera:
         return one, one * 0.0, one * 0.0
 
     # ------------------------------------------------------------------ shading
-    def _radiance(self, o, d, rays: Tensor, surfaces: Tensor, looks) -> tuple:
-        """Linear radiance (R, G, B), each (N, M), arriving at the camera along each pixel's ray."""
-        in_water = o[2] < 0
-        if rays.shape[0] == 2:  # straight rays through the surface: one path, water length by geometry
-            r_w = optics.water_path_length(o[2], d[2], rays[0])
-            j = self._shade(o, d, rays[0], rays[1], surfaces[0:7], looks)
-            return optics.attenuate(j, r_w, looks.water)
-        path = _SurfacePaths(o, d, rays[0])
-        o_a, d_a, t_a, s_a = path.transmitted(rays)
-        # Water along each path: the transmitted one is in water before the surface (camera below) or
-        # after it (camera above); the reflected one stays in the camera's medium all the way.
-        r_a = torch.where(
-            in_water, torch.where(path.crosses, path.s, t_a), torch.where(path.crosses, t_a, 0.0)
-        )
-        r_b = torch.where(in_water, rays[2], 0.0)
-        j_a = self._shade(o_a, d_a, t_a, s_a, surfaces[0:7], looks)
-        o_m = (o[0], o[1], -o[2])
-        j_b = self._shade(o_m, optics.mirror(d), rays[2], rays[3], surfaces[7:14], looks)
-        i_a = optics.attenuate(j_a, r_a, looks.water)
-        i_b = optics.attenuate(j_b, r_b, looks.water)
-        reflect = torch.where(path.crosses, path.reflectance, 0.0)
-        return tuple(a + reflect * (b - a) for a, b in zip(i_a, i_b))
+    def _shade(self, o, d, t: Tensor, surface: Tensor, frame, looks) -> tuple[Tensor, ...]:
+        """Radiance (R, G, B) leaving each hit towards the ray (before the water along the way).
 
-    def _shade(self, o, d, t: Tensor, surface: Tensor, frame: Tensor, looks) -> tuple[Tensor, ...]:
-        """Radiance (R, G, B) leaving each hit towards the ray (before the water along the way)."""
+        ``frame``: the 7 rows of :meth:`_surface` (a (7, ...) tensor or a list)."""
         normal, local, label = tuple(frame[0:3]), tuple(frame[3:6]), frame[6]
         base = shading.albedo(label, local, self.materials, looks.tint, looks.texture_scale)
         is_sky = surface == float(SKY)
@@ -552,37 +519,38 @@ def _split(pos: Tensor) -> tuple[Tensor, Tensor, Tensor]:
 
 
 class _SurfacePaths:
-    """Where each primary ray meets the water surface, and what becomes of it there (SPEC §5.2).
+    """Where each ray meets the water surface, and the two rays that leave it there (SPEC §5.2).
 
     Pure arithmetic on the primary rays, cheap enough to recompute in every stage instead of passing
-    it between them.
+    it between them. Rays that never meet the surface get placeholders.
 
-    Args:
-        o, d: the primary rays.
-        t: their primary hit distances, if known (then ``crosses`` and ``reflectance`` are set).
+    Attributes:
+        from_water: the camera is under water.
+        s: m along the ray to the surface (0 where it never gets there).
+        point: where it meets the surface (z = 0 exactly).
+        up, down: directions of the upward and downward rays from there.
+        up_weight: the upward ray's share of the light (Fresnel; the downward one has the rest).
     """
 
-    def __init__(self, o, d, t: Tensor | None = None):
-        self.o, self.d = o, d
+    def __init__(self, o, d):
         self.from_water = o[2] < 0
-        self.s, toward = optics.surface_distance(o[2], d[2])  # s is 0 where the ray never gets there
-        d_t, self.total, eta = optics.refract_through_surface(d, self.from_water)
-        # Rays that never meet the surface keep their own direction as a placeholder refracted ray.
-        self.d_t = tuple(torch.where(toward, a, b) for a, b in zip(d_t, d))
-        self.eta = torch.where(toward, eta, 1.0)
-        s = self.s
-        self.point = (o[0] + s * d[0], o[1] + s * d[1], torch.where(toward, 0.0, o[2]))
-        if t is not None:
-            self.crosses = toward & (self.s < t)
-            cos_air = torch.where(self.from_water, d_t[2], d[2])
-            self.reflectance = optics.surface_reflectance(cos_air, self.total)
-
-    def transmitted(self, rays: Tensor):
-        """(origin, direction, t, surface) of the path each pixel sees without reflection."""
-        c = self.crosses
-        o_a = tuple(torch.where(c, p, o) for p, o in zip(self.point, self.o))
-        d_a = tuple(torch.where(c, t, d) for t, d in zip(self.d_t, self.d))
-        return o_a, d_a, torch.where(c, rays[4], rays[0]), torch.where(c, rays[5], rays[1])
+        self.s, _ = optics.surface_distance(o[2], d[2])
+        d_t, total, _ = optics.refract_through_surface(d, self.from_water)
+        self.point = (o[0] + self.s * d[0], o[1] + self.s * d[1], torch.zeros_like(self.s))
+        # From water past Snell's window there is no refracted ray: its placeholder goes straight up,
+        # so that it stays on its side (it carries no light).
+        up_refracted = (
+            torch.where(total, 0.0, d_t[0]),
+            torch.where(total, 0.0, d_t[1]),
+            torch.where(total, 1.0, d_t[2]),
+        )
+        reflected = optics.mirror(d)
+        fw = self.from_water
+        self.up = tuple(torch.where(fw, a, b) for a, b in zip(up_refracted, reflected))
+        self.down = tuple(torch.where(fw, b, a) for a, b in zip(d_t, reflected))
+        cos_air = torch.where(fw, d_t[2], d[2])
+        reflectance = optics.surface_reflectance(cos_air, total)
+        self.up_weight = torch.where(fw, 1.0 - reflectance, reflectance)
 
 
 _LOOKS = ("beta_d", "beta_b", "b_inf", "k_d", "sun_dir", "sun_intensity", "ambient", "tint", "texture_scale")

@@ -167,8 +167,18 @@ def surface_crossing(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> tuple[Tensor
     Returns:
         (s, crosses): (...) m along the ray to the surface (0 where the ray never meets it), and bool.
     """
-    s, toward = surface_distance(origin_z, dir_z)
-    return s, toward & (s < t)
+    s, _ = surface_distance(origin_z, dir_z)
+    return s, crosses_surface(origin_z, dir_z, t)
+
+
+def crosses_surface(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> Tensor:
+    """(...) bool: rays meet z = 0 before their hit at ``t`` (...) m.
+
+    A ray heading for the surface gets there after ``|origin_z| / |dir_z|``, so it crosses before ``t``
+    when ``|origin_z| < t |dir_z|``: no division needed.
+    """
+    toward = torch.where(origin_z < 0, dir_z > 0, dir_z < 0)
+    return toward & (origin_z.abs() < t * dir_z.abs())
 
 
 def refract_through_surface(d: V3, from_water: Tensor, n: float = WATER_INDEX) -> tuple[V3, Tensor, Tensor]:
