@@ -207,9 +207,9 @@ def bench_render(
     """Frames per second of the camera alone, with and without the surface optics (and stereo depth).
 
     The views are the first observations of ``num_envs`` training episodes (starts alternate air and
-    water, as in training). After three untimed warm-up renders, three blocks of ``frames`` renders are
-    timed and the fastest block counts. Both optics settings are timed in the same call, so their
-    ratio compares like with like.
+    water, as in training). After three untimed warm-up renders of each, blocks of ``frames`` renders
+    with the optics off and on take turns, five rounds, and the fastest block of each counts: both
+    settings see the same drift of the machine's speed, so their ratio compares like with like.
 
     Returns:
         A JSON-ready dict: ``optics_off`` and ``optics_on`` (each ``frames_per_s``, ``render_ms`` per
@@ -233,38 +233,56 @@ def bench_render(
     state, _ = sim.init_state(torch.arange(num_envs, device=dev) + seed)
     pos, yaw, goal = state.body.pos, state.body.yaw, state.goal
 
-    def timed(render) -> dict[str, float]:
+    def warm(render) -> float:
         t0 = time.perf_counter()
         for _ in range(3):  # builds the compiled stages, including the dynamic-size ones
             render()
         sync_device(dev)
-        warmup_s = time.perf_counter() - t0
-        best = float("inf")
-        for _ in range(3):  # the best of three blocks: a descheduled thread only ever slows one down
-            t1 = time.perf_counter()
-            for _ in range(frames):
-                render()
-            sync_device(dev)
-            best = min(best, time.perf_counter() - t1)
+        return time.perf_counter() - t0
+
+    def block(render) -> float:
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            render()
+        sync_device(dev)
+        return time.perf_counter() - t0
+
+    def timed(renders: dict[str, Any], rounds: int) -> dict[str, dict[str, float]]:
+        """Blocks of each render in turn, ``rounds`` times; the best block of each counts. Taking turns
+        exposes all of them to the same drift of the machine's speed, so their ratios hold."""
+        warmup = {name: warm(render) for name, render in renders.items()}
+        best = dict.fromkeys(renders, float("inf"))
+        for _ in range(rounds):  # a descheduled thread only ever slows a block down
+            for name, render in renders.items():
+                best[name] = min(best[name], block(render))
         return {
-            "frames_per_s": num_envs * frames / best,
-            "render_ms": 1e3 * best / frames,
-            "warmup_s": warmup_s,
+            name: {
+                "frames_per_s": num_envs * frames / best[name],
+                "render_ms": 1e3 * best[name] / frames,
+                "warmup_s": warmup[name],
+            }
+            for name in renders
         }
 
-    results: dict[str, Any] = {}
     load0, t_all = cpu_snapshot(), time.perf_counter()
-    for name, optics_on in (("optics_off", False), ("optics_on", True)):
-        camera = Camera.for_world(
-            sim.world, dataclasses.replace(cam_cfg, surface_optics=optics_on), dev, compile
+    renders = {
+        name: functools.partial(
+            Camera.for_world(sim.world, dataclasses.replace(cam_cfg, surface_optics=on), dev, compile).render,
+            pos,
+            yaw,
+            goal,
         )
-        results[name] = timed(functools.partial(camera.render, pos, yaw, goal))
+        for name, on in (("optics_off", False), ("optics_on", True))
+    }
+    results = timed(renders, rounds=5)
     stereo_result = None
     if stereo:
         from cuprl.sim.stereo import StereoDepth
 
         depth = StereoDepth(sim.world, cam_cfg, device=dev, compile=compile)
-        stereo_result = timed(functools.partial(depth.estimate, pos, yaw, goal))
+        stereo_result = timed({"stereo": functools.partial(depth.estimate, pos, yaw, goal)}, rounds=3)[
+            "stereo"
+        ]
         pair = depth.render_pair(pos, yaw, goal)
         t0 = time.perf_counter()
         for _ in range(frames):
