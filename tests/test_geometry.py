@@ -16,7 +16,7 @@ from functools import cache
 import numpy as np
 import pytest
 import torch
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from cuprl.sim.geometry import (
@@ -724,6 +724,7 @@ def test_axis_aligned_rays_leave_the_arena_through_a_wall_or_the_sky():
 # ---------------------------------------------------------------------- half-space culling
 @settings(max_examples=40, deadline=None)
 @given(prim=primitives(), rpy=rpys, center=points(-2.0, 2.0))
+@example(prim=("cylinder", (1.0, 1.0, 0.0)), rpy=(0.0, 5e-9, 0.0), center=np.zeros(3))  # 1 - cos^2 = 0
 def test_z_range_is_the_lowest_and_highest_point_of_the_surface(prim, rpy, center):
     kind, size = prim
     spacing = 0.01

@@ -79,7 +79,9 @@ class Primitive:
             half = sum(abs(a) * h for a, h in zip(axis, self.size))
         elif self.kind == "cylinder":
             radius, half_length = self.size[0], self.size[1]
-            half = abs(axis[2]) * half_length + radius * math.sqrt(max(0.0, 1.0 - axis[2] * axis[2]))
+            # sin of the axis's tilt from the unit vector's other two components: 1 - cos^2 loses a
+            # tilt of 1e-8 rad entirely.
+            half = abs(axis[2]) * half_length + radius * math.hypot(axis[0], axis[1])
         else:
             half = self.size[0]
         return self.center[2] - half, self.center[2] + half
