@@ -156,19 +156,14 @@ def surface_distance(origin_z: Tensor, dir_z: Tensor) -> tuple[Tensor, Tensor]:
         (s, toward): (...) m along the ray to the surface (0 where the ray never meets it), and bool,
         the ray moves towards the surface.
     """
-    toward = torch.where(origin_z < 0, dir_z > 0, dir_z < 0)
+    toward = _heads_for_surface(origin_z, dir_z)
     s = torch.where(toward, -origin_z / torch.where(toward, dir_z, 1.0), 0.0)
     return s, toward
 
 
-def surface_crossing(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
-    """:func:`surface_distance`, and whether rays meet the surface before their hit at ``t`` (...) m.
-
-    Returns:
-        (s, crosses): (...) m along the ray to the surface (0 where the ray never meets it), and bool.
-    """
-    s, _ = surface_distance(origin_z, dir_z)
-    return s, crosses_surface(origin_z, dir_z, t)
+def _heads_for_surface(origin_z: Tensor, dir_z: Tensor) -> Tensor:
+    """(...) bool: the ray moves towards z = 0 (a camera at exactly z = 0 is in air)."""
+    return torch.where(origin_z < 0, dir_z > 0, dir_z < 0)
 
 
 def crosses_surface(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> Tensor:
@@ -177,8 +172,7 @@ def crosses_surface(origin_z: Tensor, dir_z: Tensor, t: Tensor) -> Tensor:
     A ray heading for the surface gets there after ``|origin_z| / |dir_z|``, so it crosses before ``t``
     when ``|origin_z| < t |dir_z|``: no division needed.
     """
-    toward = torch.where(origin_z < 0, dir_z > 0, dir_z < 0)
-    return toward & (origin_z.abs() < t * dir_z.abs())
+    return _heads_for_surface(origin_z, dir_z) & (origin_z.abs() < t * dir_z.abs())
 
 
 def refract_through_surface(d: V3, from_water: Tensor, n: float = WATER_INDEX) -> tuple[V3, Tensor, Tensor]:
