@@ -37,7 +37,7 @@ def tiny_cuprl_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("tiny_cuprl") / "run"
     cfg = make_config(
         "tiny",
-        ["eval_every_steps=100000"],
+        ["schedule.eval_every_steps=100000"],
         algo="cuprl",
         world="empty",
         steps=TINY_CUPRL_STEPS,

@@ -18,15 +18,16 @@ from cuprl.report import linked_figures
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 TINY = [
-    "image_size=16",
-    "eval_every_steps=60",
-    "eval_episodes=1",
-    "max_episode_steps=20",
-    "random_steps=10",
-    "update_after_steps=20",
-    "checkpoint_every_steps=60",
-    "log_every_steps=20",
-    "replay_capacity=200",
+    "env.camera.width_px=16",
+    "env.camera.height_px=16",
+    "schedule.eval_every_steps=60",
+    "schedule.eval_episodes=1",
+    "env.max_episode_steps=20",
+    "schedule.random_steps=10",
+    "schedule.update_after_steps=20",
+    "schedule.checkpoint_every_steps=60",
+    "schedule.log_every_steps=20",
+    "replay.capacity=200",
     "agent.batch_size=8",
     "agent.hidden_dim=16",
 ]

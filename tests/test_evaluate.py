@@ -228,15 +228,16 @@ def tiny_run(tmp_path_factory):
 
     run = tmp_path_factory.mktemp("eval") / "run"
     overrides = {
-        "image_size": PX,
-        "eval_every_steps": 40,
-        "eval_episodes": 1,
-        "max_episode_steps": 20,
-        "random_steps": 10,
-        "update_after_steps": 20,
-        "checkpoint_every_steps": 40,
-        "log_every_steps": 20,
-        "replay_capacity": 200,
+        "env.camera.width_px": PX,
+        "env.camera.height_px": PX,
+        "schedule.eval_every_steps": 40,
+        "schedule.eval_episodes": 1,
+        "env.max_episode_steps": 20,
+        "schedule.random_steps": 10,
+        "schedule.update_after_steps": 20,
+        "schedule.checkpoint_every_steps": 40,
+        "schedule.log_every_steps": 20,
+        "replay.capacity": 200,
         "agent.batch_size": 8,
         "agent.hidden_dim": 16,
     }

@@ -33,16 +33,17 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 IMAGE_PX = 24  # the smallest size whose 84 % crop (20 px) still leaves the 4-conv trunk a 3x3 output
 TINY = {
-    "image_size": IMAGE_PX,
-    "steps": 30,
-    "random_steps": 10,
-    "update_after_steps": 20,
-    "eval_every_steps": 30,
-    "eval_episodes": 1,
-    "max_episode_steps": 25,
-    "checkpoint_every_steps": 30,
-    "log_every_steps": 30,
-    "replay_capacity": 200,
+    "env.camera.width_px": IMAGE_PX,
+    "env.camera.height_px": IMAGE_PX,
+    "schedule.steps": 30,
+    "schedule.random_steps": 10,
+    "schedule.update_after_steps": 20,
+    "schedule.eval_every_steps": 30,
+    "schedule.eval_episodes": 1,
+    "env.max_episode_steps": 25,
+    "schedule.checkpoint_every_steps": 30,
+    "schedule.log_every_steps": 30,
+    "replay.capacity": 200,
     "agent.batch_size": 8,
     "agent.hidden_dim": 32,
 }

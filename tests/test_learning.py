@@ -39,7 +39,13 @@ def _random_and_trained_returns(run_dir, cfg) -> tuple[float, float]:
 
 def test_tiny_sac_beats_random_policy_on_empty(tmp_path):
     cfg = make_config(
-        "tiny", ["eval_every_steps=100000"], algo="sac", world="empty", steps=6000, seed=0, device="cpu"
+        "tiny",
+        ["schedule.eval_every_steps=100000"],
+        algo="sac",
+        world="empty",
+        steps=6000,
+        seed=0,
+        device="cpu",
     )
     train(cfg, tmp_path / "run", progress=False)
     random_return, trained_return = _random_and_trained_returns(tmp_path / "run", cfg)

@@ -16,19 +16,21 @@ from cuprl.errors import ConfigError
 from cuprl.reproduce import GridSpec, job_state, prepare, run_grid
 from cuprl.reproduce.grid import normalize_sets
 from cuprl.train import read_checkpoint, train
+from cuprl.train.config import with_steps
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 SETS = (
-    "image_size=16",
-    "eval_episodes=2",
-    "max_episode_steps=20",
-    "random_steps=10",
-    "update_after_steps=20",
-    "eval_every_steps=40",
-    "log_every_steps=20",
-    "checkpoint_every_steps=20",
-    "replay_capacity=200",
+    "env.camera.width_px=16",
+    "env.camera.height_px=16",
+    "schedule.eval_episodes=2",
+    "env.max_episode_steps=20",
+    "schedule.random_steps=10",
+    "schedule.update_after_steps=20",
+    "schedule.eval_every_steps=40",
+    "schedule.log_every_steps=20",
+    "schedule.checkpoint_every_steps=20",
+    "replay.capacity=200",
     "agent.hidden_dim=32",
     "agent.batch_size=16",
 )
@@ -108,7 +110,7 @@ def test_partial_run_resumes_and_a_failing_job_is_reported_without_stopping_othe
     out = tmp_path / "grid"
     prepare(spec, out)
     partial, broken = out / "runs" / "cuprl_seed0", out / "runs" / "curl_seed0"
-    train(dataclasses.replace(spec.config(spec.job("cuprl_seed0")), steps=20), partial, progress=False)
+    train(with_steps(spec.config(spec.job("cuprl_seed0")), 20), partial, progress=False)
     rows = (partial / "metrics.csv").read_text().splitlines()
     assert job_state(spec, spec.job("cuprl_seed0"), partial).step == 20
     broken.mkdir(parents=True)
@@ -142,8 +144,10 @@ def test_a_changed_spec_in_the_same_dir_fails_naming_the_keys(tmp_path, capsys):
     with pytest.raises(ConfigError, match=r"steps: 40 there, 80 now; episodes: 2 there, 3 now"):
         prepare(changed, tmp_path)
     with pytest.raises(ConfigError, match=r"sets: .* there"):
-        prepare(dataclasses.replace(spec, sets=("image_size=24",)), tmp_path)
-    with pytest.raises(ConfigError, match="the grid sets algo, world, steps, seed, device itself"):
+        prepare(dataclasses.replace(spec, sets=("agent.hidden_dim=24",)), tmp_path)
+    with pytest.raises(
+        ConfigError, match="the grid sets algo, env.world, schedule.steps, seed, device itself"
+    ):
         dataclasses.replace(spec, sets=("seed=3",))
     with pytest.raises(ConfigError, match="unknown algorithm 'nope'"):
         dataclasses.replace(spec, algos=("nope",))

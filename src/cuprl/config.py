@@ -36,6 +36,8 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T
         hint_t = hints[key]
         if dataclasses.is_dataclass(hint_t) and isinstance(value, Mapping):
             value = from_dict(hint_t, value, f"{where}.{key}")
+        elif isinstance(value, list) and _is_tuple(hint_t):  # JSON and TOML give lists
+            value = _as_tuples(value)
         kwargs[key] = value
     try:
         return cls(**kwargs)
@@ -43,6 +45,16 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T
         raise
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{where}: {exc}") from exc
+
+
+def _is_tuple(hint: Any) -> bool:
+    if typing.get_origin(hint) is tuple:
+        return True
+    return any(_is_tuple(h) for h in typing.get_args(hint)) if typing.get_origin(hint) is not None else False
+
+
+def _as_tuples(value: Any) -> Any:
+    return tuple(_as_tuples(v) for v in value) if isinstance(value, list) else value
 
 
 def replace(obj: T, where: str = "config", **changes: Any) -> T:

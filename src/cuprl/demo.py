@@ -191,7 +191,7 @@ def run_demo(
         steps: training env steps. episodes: test episodes per scenario, for agent and pilot alike.
         seed: training seed; test episode i uses reset seed ``seed + i``.
         device: ``auto``, ``cpu`` or ``cuda``.
-        overrides: ``--set`` items for the ``tiny`` TrainConfig (e.g. ``image_size=16``).
+        overrides: ``--set`` items for the run's configuration tree (e.g. ``agent.hidden_dim=64``).
         progress: a training progress bar on stderr. log: ``log(text)`` for progress lines; None: silent.
 
     Returns:
@@ -418,7 +418,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a tiny-preset TrainConfig field, as in `cuprl train` (e.g. image_size=64); repeatable",
+        help="set a leaf of the run's configuration tree, as in `cuprl train` (e.g. agent.hidden_dim=64); "
+        "repeatable",
     )
     # One thread: on the project's 2-core CPU with another process running, 400 tiny training steps took
     # 12 s on one thread and 291 s on two (measured); these batches are too small to be worth splitting.

@@ -80,18 +80,14 @@ def command_bounds() -> tuple[list[float], list[float]]:
 
 def run_sim_config(cfg: Any):
     """The :class:`~cuprl.sim.simulator.SimConfig` of a run's training env (as ``cuprl.train`` builds it)."""
-    from cuprl.envs.huauv_nav import build_config
-
-    env = cfg.env_kwargs()
-    env.pop("frame_stack")  # an env argument, not part of the SimConfig
-    return build_config(**env)
+    return cfg.env_config()
 
 
 def policy_metadata(cfg: Any, pose_dim: int, step: int, fmt: str) -> dict[str, Any]:
     """The JSON-able contract of an exported policy.
 
     Args:
-        cfg: the run's :class:`~cuprl.train.TrainConfig`. pose_dim: P. step: the checkpoint's env step.
+        cfg: the run's :class:`~cuprl.train.RunConfig`. pose_dim: P. step: the checkpoint's env step.
         fmt: ``onnx`` or ``torchscript``.
 
     Returns:
@@ -100,7 +96,7 @@ def policy_metadata(cfg: Any, pose_dim: int, step: int, fmt: str) -> dict[str, A
     """
     import cuprl
 
-    a, sim = cfg.agent_config(), run_sim_config(cfg)
+    a, sim = cfg.agent, run_sim_config(cfg)
     pose_mode, k, size, cam = sim.task.pose, a.frame_stack, cfg.image_size, sim.camera
     if len(POSE_COMPONENTS[pose_mode]) != pose_dim:
         raise ExportError(

@@ -59,13 +59,14 @@ def _record(cfg: Any, agent: Any, steps: int, num_envs: int) -> dict[str, np.nda
         obs, info = env.reset_tensor(seed=cfg.seed + RECORD_SEED_OFFSET)
         for i in range(steps + 1):
             for key in ("rgb", "depth", "pose"):
-                records[key].append(getattr(obs, key).numpy().copy())
+                if getattr(obs, key) is not None:  # the run's env renders only what the policy reads
+                    records[key].append(getattr(obs, key).numpy().copy())
             records["medium"].append(np.asarray(info["medium"]))
             if i < steps:
                 obs, _, _, _, info = env.step_tensor(agent.act(obs, deterministic=True))
     finally:
         env.close()
-    return {key: np.concatenate(value) for key, value in records.items()}
+    return {key: np.concatenate(value) for key, value in records.items() if value}
 
 
 def check_export(

@@ -49,7 +49,7 @@ def bench_eval(
     check_count("episodes", episodes)
     cfg = make_config(preset, algo=algo, world=world, seed=seed)
     dev = resolve_device(device)
-    agent = Agent(cfg.agent_config(), pose_dim=4, action_dim=3, device=dev, seed=seed)
+    agent = Agent(cfg.agent, pose_dim=4, action_dim=3, device=dev, seed=seed)
     max_steps = cfg.max_episode_steps if max_steps is None else max_steps
 
     def policy(obs):

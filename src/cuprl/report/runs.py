@@ -4,10 +4,11 @@ Input contracts (what :func:`load_run` reads; every other file in a run director
 
 A **run directory**, written by ``cuprl train --out RUN``:
 
-- ``config.json``: the run's ``TrainConfig`` as a JSON object. Read: ``algo`` (``cuprl``, ``depth-cuprl``,
-  ``curl-depth``, ``curl``, ``sac-cnn-prio``, ``sac``), ``world`` (the training world: a shipped name such
-  as ``pool4`` / ``maze``, or a world file, named here by its stem), ``steps``, ``seed``, ``image_size`` and
-  ``agent`` (a dict; its ``policy_input`` names the Image column of a custom algorithm).
+- ``config.json``: the run's configuration tree (``cuprl.train.RunConfig``, ``"format": 2``) as a JSON
+  object. Read: ``algo`` (``cuprl``, ``depth-cuprl``, ``curl-depth``, ``curl``, ``sac-cnn-prio``, ``sac``),
+  ``env.world`` (the training world: a shipped name such as ``pool4`` / ``maze``, or a world file, named
+  here by its stem), ``schedule.steps``, ``seed``, ``env.camera.width_px``. The flat format 1 of the first
+  runs (``world``, ``steps``, ``image_size`` and ``agent`` at the top, no ``format``) is read too.
 - ``metrics.csv``: header ``step,time_s,steps_per_s`` then metric columns (``train/episode_return``,
   ``train/episode_length``, ``train/episodes``, ``train/critic_loss``, ..., ``eval/return``,
   ``eval/success``, ``eval/arrivals``, ``eval/collision``, ``eval/length``); one row per log interval, an
@@ -157,6 +158,8 @@ def load_run(run_dir: str | Path) -> Run:
     config = _read_json(
         path / CONFIG_FILE, f"is {path} a run directory? `cuprl train --out {path}` writes it"
     )
+    if isinstance(config, dict) and config.get("format") == 2:
+        config = _flat_view(config)
     if not isinstance(config, dict) or not isinstance(config.get("algo"), str):
         raise RunDirError(
             f"{path / CONFIG_FILE}: not a training config (no 'algo'); was it written by `cuprl train`?"
@@ -173,6 +176,25 @@ def load_run(run_dir: str | Path) -> Run:
                 f"`cuprl evaluate --run {path}`"
             )
     return Run(path, config, metrics, evals)
+
+
+def _flat_view(tree: dict[str, Any]) -> dict[str, Any]:
+    """The keys the report reads (format 1's flat names) from a format-2 configuration tree."""
+
+    def get(*path: str) -> Any:
+        node: Any = tree
+        for name in path:
+            node = node.get(name) if isinstance(node, dict) else None
+        return node
+
+    return {
+        "algo": tree.get("algo"),
+        "world": get("env", "world"),
+        "steps": get("schedule", "steps") or 0,
+        "seed": tree.get("seed", 0),
+        "image_size": get("env", "camera", "width_px"),
+        "agent": tree.get("agent"),
+    }
 
 
 def load_eval(eval_dir: Path, run_dir: Path) -> EvalResult:

@@ -56,7 +56,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--preset", choices=tuple(PRESETS), help="paper (default) or tiny")
     parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="TrainConfig override, as cuprl train"
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a dotted RunConfig leaf, as cuprl train --set",
     )
     parser.add_argument(
         "--episodes", type=positive_int, help=f"test episodes per scenario (default {DEFAULT_EPISODES})"

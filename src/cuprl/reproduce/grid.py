@@ -31,8 +31,8 @@ DEFAULT_EPISODES = 1000
 GRID_FILE, RUNS_DIR, REPORT_DIR, LOG_FILE, LOCK_FILE = "grid.json", "runs", "report", "log.txt", ".lock"
 GRID_LOCK_FILE = ".grid.lock"
 GRID_FORMAT = 1
-GRID_KEYS = ("algo", "world", "steps", "seed", "device")
-"""TrainConfig fields the grid sets itself; a --set of one would silently contradict it."""
+GRID_KEYS = ("algo", "env.world", "schedule.steps", "seed", "device")
+"""RunConfig leaves the grid sets itself; a --set of one would silently contradict it."""
 STATUSES = ("done", "trained", "partial", "new", "broken")
 
 
@@ -46,7 +46,7 @@ class GridSpec:
         steps: training env steps per run.
         algos: algorithms of ``cuprl.agents.ALGORITHMS`` (default: the tables' five).
         preset: ``paper`` or ``tiny`` (``cuprl.train.PRESETS``).
-        sets: ``KEY=VALUE`` TrainConfig overrides, as ``cuprl train --set`` (one per key, sorted).
+        sets: ``KEY=VALUE`` RunConfig overrides, as ``cuprl train --set`` (one per key, sorted).
         episodes: test episodes per run and scenario *(paper: 1000)*.
         eval_max_steps: test episode timeout in steps (None: the run's ``max_episode_steps``).
         device: ``auto``, ``cpu`` or ``cuda``, for training and evaluation.
@@ -100,7 +100,7 @@ class GridSpec:
         raise ConfigError(f"no job {name!r} in this grid; its jobs: {', '.join(j.name for j in self.jobs())}")
 
     def config(self, job: Job):
-        """The job's :class:`~cuprl.train.TrainConfig`."""
+        """The job's :class:`~cuprl.train.RunConfig`."""
         from cuprl.train import make_config
 
         return make_config(
@@ -157,14 +157,15 @@ def normalize_sets(items: list[str]) -> tuple[str, ...]:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise ConfigError(f"--set {item!r}: expected key=value (e.g. image_size=64)")
+            raise ConfigError(f"--set {item!r}: expected key=value (e.g. agent.hidden_dim=64)")
         pairs[key.strip()] = value.strip()
     return tuple(f"{k}={pairs[k]}" for k in sorted(pairs))
 
 
 def job_state(spec: GridSpec, job: Job, run: Path) -> JobState:
     """The job's state, from the files in its run directory ``run`` (module docstring)."""
-    from cuprl.train import config_dict, read_checkpoint
+    from cuprl.train import read_checkpoint
+    from cuprl.train.config import differences
     from cuprl.train.rundir import CHECKPOINT_FILE
 
     cfg = spec.config(job)
@@ -180,8 +181,7 @@ def job_state(spec: GridSpec, job: Job, run: Path) -> JobState:
         return JobState("broken", 0, todo, f"cannot read the checkpoint {run / CHECKPOINT_FILE}: {exc}")
     except CheckpointError as exc:
         return JobState("broken", 0, todo, str(exc))
-    mine, theirs = config_dict(cfg), config_dict(saved)
-    diff = sorted(k for k in mine if k != "steps" and mine[k] != theirs.get(k))
+    diff = differences(cfg, saved)
     step = int(state["step"])
     if diff or step > spec.steps:
         what = f"its config differs from the grid's in {diff}" if diff else f"it is at step {step:,}"

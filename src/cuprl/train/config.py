@@ -1,9 +1,30 @@
-"""The settings of a training run: :class:`TrainConfig`, the ``paper`` / ``tiny`` presets, ``--set``."""
+"""A training run's configuration tree: :class:`RunConfig`, its presets and dotted ``--set`` overrides.
+
+The tree (issue 13), each fact stored once::
+
+    algo, seed, device
+    env       EnvConfig: world, ctrl_dt_s, max_episode_steps, frame_stack, compile, depth_source,
+              dynamics.*, camera.*, task.*, randomization.*, stereo.*, range_sensor.*
+    agent     AgentConfig: network sizes, learning rates, temperature, crops, contrastive weight, ...
+    replay    ReplayConfig: capacity, alpha, beta0, eps, n_step
+    schedule  Schedule: steps, num_envs, update_ratio, warm-up, evaluation, logs, checkpoints
+
+Any leaf is set by its dotted path: ``--set env.task.progress_scale=1.0``, ``--set replay.alpha=0.6``,
+``--set agent.hidden_dim=256``, ``--set schedule.update_ratio=0.25``. A preset is a partial tree.
+
+Some leaves of the component configs are *derived* and cannot be set (:data:`DERIVED` says from what):
+the agent's image size, frame stack and range beams follow the env; its identity (policy input,
+contrastive pair, prioritized replay) and what the replay stores follow ``algo``; which images the env
+renders and whether the range sensor is on follow what the algorithm reads (:meth:`RunConfig.env_config`);
+β's annealing length follows the schedule. ``config.json`` holds the tree without the derived leaves.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,140 +32,266 @@ from typing import Any
 from cuprl.config import check_choice, from_dict
 from cuprl.errors import ConfigError
 
+CONFIG_FORMAT = 2
+"""``config.json`` format: 2 is the tree; 1 (no ``format`` key) the flat TrainConfig of cuprl 0.1's first
+runs, which :func:`config_from_dict` still reads."""
+
+DERIVED: dict[str, str] = {
+    "agent.algo": "algo",
+    "agent.policy_input": "algo (cuprl.agents.ALGORITHMS)",
+    "agent.contrastive": "algo (cuprl.agents.ALGORITHMS)",
+    "agent.prioritized": "algo (cuprl.agents.ALGORITHMS)",
+    "agent.image_size": "env.camera.width_px and env.camera.height_px",
+    "agent.frame_stack": "env.frame_stack",
+    "agent.range_beams": "env.range_sensor.beams",
+    "replay.prioritized": "algo (cuprl.agents.ALGORITHMS)",
+    "replay.frame_stack": "env.frame_stack",
+    "replay.store_rgb": "what the algorithm reads",
+    "replay.store_depth": "what the algorithm reads",
+    "replay.beta_steps": "the schedule: β reaches 1 at the run's last update",
+    "replay.discount": "agent.discount",
+    "env.camera_enabled": "what the algorithm reads (the state sac renders no camera)",
+    "env.camera.render_rgb": "what the algorithm reads",
+    "env.camera.render_depth": "what the algorithm reads",
+    "env.range_sensor.enabled": "what the algorithm reads (on for the state sac)",
+    "env.task.scenario": "the run: training episodes are random; cuprl evaluate runs the scenarios",
+}
+"""Dotted leaves that follow from others (value: from what); setting one is a ConfigError."""
+
 
 @dataclass(frozen=True)
-class TrainConfig:
-    """One training run's settings. Build with :func:`make_config` (presets + ``--set`` overrides).
+class Schedule:
+    """When the loop acts, learns, evaluates, logs and saves. Counts are env steps (transitions).
 
     Attributes:
-        algo: a registered algorithm (``cuprl.agents.ALGORITHMS``).
-        world: shipped world name or world file.
-        steps: env steps (transitions) to train for *(paper: ~800 000 pool4, ~1 000 000 maze)*.
-        seed: seeds env, agent, replay and random actions.
-        num_envs: K parallel training envs *(ours: 1, as the paper)*.
-        device: ``auto`` (CUDA when available), ``cpu`` or ``cuda``.
-        eval_every_steps: env steps between evaluations *(paper: 1000)*.
-        eval_episodes: deterministic episodes per evaluation *(paper: 10)*.
+        steps: env steps to train for *(paper: ~800 000 pool4, ~1 000 000 maze)*.
+        num_envs: K training envs stepping together; one policy forward acts for all K *(paper: 1)*.
+        update_ratio: agent updates per env step *(paper: 1)*; below 1 updates less often (0.25: one
+            update per 4 env steps), above 1 more. Fractions carry over between vector steps.
         random_steps: first env steps with uniform random actions *(ref code: 200)*.
         update_after_steps: env steps before the first update *(ref code: 400)*.
-        updates_per_step: agent updates per env step *(paper: 1)*.
+        eval_every_steps: env steps between evaluations *(paper: 1000)*.
+        eval_episodes: deterministic training-style episodes (random start and goal) per evaluation
+            *(paper: 10)*.
+        scenario_episodes: per evaluation, also this many episodes of each fixed scenario
+            (``air-water``, ``water-air``) of the training world, logged as ``eval/<scenario>_success``
+            *(ours, issue 12: training-time success on random starts does not predict the protocol)*;
+            0: none.
         log_every_steps: env steps between CSV / TensorBoard rows *(ours: 250)*.
-        checkpoint_every_steps: env steps between checkpoints *(ours: 10 000)*; one is also
-            written at the end.
-        image_size: camera side in px *(paper: 100)*.
-        dynamics: ``kinematic`` *(SPEC default for training)* or ``hydrone``.
-        max_episode_steps: truncation limit of training and eval episodes *(paper: 1000)*.
-        replay_capacity: replay transitions *(ref code: 100 000)*.
-        agent: overrides of the algorithm's :class:`~cuprl.agents.AgentConfig` (e.g. ``hidden_dim``);
-            ``image_size`` follows the field above and a crop defaults to 84 % of it (CURL: 84 of 100).
+        checkpoint_every_steps: env steps between checkpoints *(ours: 10 000)*; one is also written at
+            the end, and ``best.pt`` whenever an evaluation beats the best one so far.
     """
 
-    algo: str = "cuprl"
-    world: str = "pool4"
     steps: int = 800_000
-    seed: int = 0
     num_envs: int = 1
-    device: str = "auto"
-    eval_every_steps: int = 1000
-    eval_episodes: int = 10
+    update_ratio: float = 1.0
     random_steps: int = 200
     update_after_steps: int = 400
-    updates_per_step: int = 1
+    eval_every_steps: int = 1000
+    eval_episodes: int = 10
+    scenario_episodes: int = 0
     log_every_steps: int = 250
     checkpoint_every_steps: int = 10_000
-    image_size: int = 100
-    dynamics: str = "kinematic"
-    max_episode_steps: int = 1000
-    replay_capacity: int = 100_000
-    agent: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from cuprl.agents.config import ALGORITHMS
-
-        if self.algo not in ALGORITHMS:
-            raise ConfigError(f"unknown algorithm {self.algo!r}; valid algorithms: {', '.join(ALGORITHMS)}")
-        check_choice("TrainConfig.device", self.device, ("auto", "cpu", "cuda"))
-        check_choice("TrainConfig.dynamics", self.dynamics, ("kinematic", "hydrone"))
-        if not isinstance(self.world, str) or not self.world:
-            raise ConfigError(f"TrainConfig.world={self.world!r} must be a world name or file")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
-            raise ConfigError(f"TrainConfig.seed={self.seed!r} must be an integer")
-        positive = ("steps", "num_envs", "eval_every_steps", "eval_episodes", "updates_per_step")
-        positive += ("log_every_steps", "checkpoint_every_steps", "image_size", "max_episode_steps")
-        positive += ("replay_capacity",)
-        for name in (*positive, "random_steps", "update_after_steps"):
+        positive = ("steps", "num_envs", "eval_every_steps", "eval_episodes", "log_every_steps")
+        positive += ("checkpoint_every_steps",)
+        for name in (*positive, "random_steps", "update_after_steps", "scenario_episodes"):
             value = getattr(self, name)
             low = 1 if name in positive else 0
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
-                raise ConfigError(f"TrainConfig.{name}={value!r} must be an integer >= {low}")
+                raise ConfigError(f"schedule.{name}={value!r} must be an integer >= {low}")
+        ratio = self.update_ratio
+        if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not 0 < ratio < math.inf:
+            raise ConfigError(f"schedule.update_ratio={ratio!r} must be a finite number > 0 (paper: 1)")
         for name in ("steps", "eval_every_steps", "log_every_steps", "checkpoint_every_steps"):
             if getattr(self, name) % self.num_envs:
                 raise ConfigError(
-                    f"TrainConfig.{name}={getattr(self, name)} must be a multiple of "
+                    f"schedule.{name}={getattr(self, name)} must be a multiple of "
                     f"num_envs={self.num_envs} (each vector step adds num_envs env steps)"
                 )
-        if not isinstance(self.agent, Mapping):
+
+    @property
+    def total_updates(self) -> int:
+        """Agent updates the whole run makes (at least 1)."""
+        return max(1, math.ceil(max(0, self.steps - self.update_after_steps) * self.update_ratio))
+
+
+ENV_DEFAULTS: dict[str, Any] = {"dynamics": {"model": "kinematic"}}
+"""Where a run's env differs from the simulator's defaults: training uses the ``kinematic`` vehicle, what
+the paper's Gazebo set-up effectively gave its agents (SPEC §3); set ``env.dynamics.model=hydrone`` for
+the force model."""
+
+
+def _default_env():
+    from cuprl.envs.config import EnvConfig
+
+    return from_dict(EnvConfig, ENV_DEFAULTS, "env")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One training run's settings, the whole tree (module docstring). Build with :func:`make_config`
+    or :func:`config_from_dict`; a directly built one must be consistent (derived leaves as derived).
+
+    Attributes:
+        algo: a registered algorithm (``cuprl.agents.ALGORITHMS``).
+        seed: seeds env, agent, replay and random actions.
+        device: ``auto`` (CUDA when available), ``cpu`` or ``cuda``.
+        env: the training world and simulator (``cuprl.envs.config.EnvConfig``); the role-specific
+            changes (which images, range sensor) are :meth:`env_config`'s.
+        agent: the algorithm's :class:`~cuprl.agents.AgentConfig`; None (default): the algorithm's
+            defaults, derived for this env.
+        replay: the :class:`~cuprl.replay.ReplayConfig`; None (default): the defaults, derived.
+        schedule: the :class:`Schedule`.
+    """
+
+    algo: str = "cuprl"
+    seed: int = 0
+    device: str = "auto"
+    env: Any = field(default_factory=_default_env)
+    agent: Any = None
+    replay: Any = None
+    schedule: Schedule = field(default_factory=Schedule)
+
+    def __post_init__(self) -> None:
+        from cuprl.agents.config import ALGORITHMS, AgentConfig
+        from cuprl.envs.config import EnvConfig
+        from cuprl.replay import ReplayConfig
+
+        if self.algo not in ALGORITHMS:
+            close = difflib.get_close_matches(str(self.algo), ALGORITHMS, n=1)
+            hint = f" Did you mean '{close[0]}'?" if close else ""
             raise ConfigError(
-                f"TrainConfig.agent must be a table of AgentConfig overrides, got {self.agent!r}"
+                f"unknown algorithm {self.algo!r}.{hint} Valid algorithms: {', '.join(ALGORITHMS)}"
             )
-        self.agent_config()  # validates the overrides (unknown keys, conflicts) now
+        check_choice("device", self.device, ("auto", "cpu", "cuda"))
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
+            raise ConfigError(f"seed={self.seed!r} must be an integer")
+        if not isinstance(self.env, EnvConfig):
+            raise ConfigError(f"RunConfig.env must be an EnvConfig, got {self.env!r}")
+        if not isinstance(self.schedule, Schedule):
+            raise ConfigError(f"RunConfig.schedule must be a Schedule, got {self.schedule!r}")
+        given = {}
+        for name, kind in (("agent", AgentConfig), ("replay", ReplayConfig)):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, kind):
+                raise ConfigError(f"RunConfig.{name} must be a {kind.__name__} or None, got {value!r}")
+            given[name] = {} if value is None else _settable(value)
+        expected = _derive(self.algo, self.env, given["agent"], given["replay"], self.schedule)
+        for name, want in (("agent", expected[0]), ("replay", expected[1])):
+            have = getattr(self, name)
+            if have is None:
+                object.__setattr__(self, name, want)
+                continue
+            if have != want:
+                diff = [
+                    f"{name}.{f.name}={getattr(have, f.name)!r} (derived: {getattr(want, f.name)!r})"
+                    for f in dataclasses.fields(have)
+                    if getattr(have, f.name) != getattr(want, f.name)
+                ]
+                raise ConfigError(
+                    f"RunConfig: {', '.join(diff)}; these leaves follow from others (see "
+                    "cuprl.train.config.DERIVED): build the config with make_config"
+                )
 
-    def agent_config(self):
-        """The run's :class:`~cuprl.agents.AgentConfig`: the algorithm's, with ``agent`` overrides.
+    # ------------------------------------------------------------------ derived views
+    @property
+    def world(self) -> str:
+        return self.env.world
 
-        Raises:
-            ConfigError: unknown key, conflict with the algorithm, or ``agent.image_size`` differing from
-                ``image_size``.
+    @property
+    def dynamics(self) -> str:
+        """The vehicle model's name (``kinematic`` or ``hydrone``)."""
+        return self.env.dynamics.model
+
+    @property
+    def image_size(self) -> int:
+        return self.env.camera.width_px
+
+    @property
+    def max_episode_steps(self) -> int:
+        return self.env.max_episode_steps
+
+    def env_config(self, evaluation: bool = False):
+        """The :class:`~cuprl.envs.config.EnvConfig` of this run's training (or evaluation) env.
+
+        It renders only what the algorithm reads: the state ``sac`` no camera and the range sensor
+        (with ``range_beams > 0``); depth policies no RGB; RGB policies without a depth key no depth. With
+        ``evaluation``, RGB policies get no depth at all (``cuprl``'s depth is a training-time contrastive
+        key only), which shows that ``cuprl`` acts from RGB and pose alone (paper §5).
         """
-        from cuprl.agents.config import ALGORITHMS, algorithm_config
-
-        over = dict(self.agent)
-        if over.get("image_size", self.image_size) != self.image_size:
-            raise ConfigError(
-                f"agent.image_size={over['image_size']} conflicts with image_size={self.image_size}; set "
-                "image_size only (the agent follows the env)"
-            )
-        over["image_size"] = self.image_size
-        crop = ALGORITHMS[self.algo]["crop_size"]
-        if crop is not None and "crop_size" not in over:
-            over["crop_size"] = max(1, round(crop * self.image_size / 100))  # CURL: 84 of 100
-        return algorithm_config(self.algo, **over)
+        a, env = self.agent, self.env
+        if a.policy_input == "state":
+            ranges = dataclasses.replace(env.range_sensor, enabled=a.range_beams > 0)
+            return dataclasses.replace(env, camera_enabled=False, range_sensor=ranges)
+        rgb = a.policy_input == "rgb" or (a.reads_rgb and not evaluation)
+        depth = a.policy_input == "depth" or (a.reads_depth and not evaluation)
+        depth = depth or env.depth_source == "stereo"  # stereo depth needs the depth image switched on
+        camera = dataclasses.replace(env.camera, render_rgb=rgb, render_depth=depth)
+        return dataclasses.replace(env, camera=camera)
 
     def env_kwargs(self, evaluation: bool = False) -> dict[str, Any]:
-        """The env settings of this run's training or evaluation env (``gymnasium.make_vec`` kwargs).
+        """``gymnasium.make_vec`` arguments of :meth:`env_config` (``{"config": ...}``)."""
+        return {"config": self.env_config(evaluation)}
 
-        Image policies get the camera; the state ``sac`` gets no camera and, with ``range_beams > 0``, the
-        range sensor. With ``evaluation``, RGB policies get no depth at all (``depth=False``: the camera
-        skips it and the observation has no ``depth`` key), which shows that ``cuprl`` acts from RGB and
-        pose alone (paper §5).
-        """
-        a = self.agent_config()
-        kwargs: dict[str, Any] = {
-            "world": self.world,
-            "image_size": self.image_size,
-            "dynamics": self.dynamics,
-            "max_episode_steps": self.max_episode_steps,
-            "frame_stack": a.frame_stack,
-        }
-        if a.policy_input == "state":
-            kwargs.update(camera=False, range_sensor=a.range_beams > 0)
-        elif evaluation and a.policy_input == "rgb":
-            kwargs["depth"] = False
-        return kwargs
+    def agent_config(self):
+        """The run's :class:`~cuprl.agents.AgentConfig` (``self.agent``)."""
+        return self.agent
 
 
+def _settable(cfg: Any) -> dict[str, Any]:
+    """The fields of a component config that are not derived (by :data:`DERIVED`)."""
+    prefix = {"AgentConfig": "agent", "ReplayConfig": "replay"}[type(cfg).__name__]
+    return {
+        f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f"{prefix}.{f.name}" not in DERIVED
+    }
+
+
+def _derive(algo: str, env: Any, agent: Mapping[str, Any], replay: Mapping[str, Any], schedule: Schedule):
+    """(AgentConfig, ReplayConfig) from the settable agent and replay leaves and what they derive from."""
+    from cuprl.agents.config import ALGORITHMS, algorithm_config
+    from cuprl.replay import ReplayConfig
+
+    agent = dict(agent)
+    reads_images = ALGORITHMS[algo]["policy_input"] != "state"
+    size = env.image_size if reads_images else env.camera.width_px
+    crop = ALGORITHMS[algo]["crop_size"]
+    if crop is not None and "crop_size" not in agent:
+        agent["crop_size"] = max(1, round(crop * size / 100))  # CURL: 84 of 100
+    a = algorithm_config(
+        algo, image_size=size, frame_stack=env.frame_stack, range_beams=env.range_sensor.beams, **agent
+    )
+    r = from_dict(
+        ReplayConfig,
+        {
+            **replay,
+            "prioritized": a.prioritized,
+            "frame_stack": env.frame_stack,
+            "store_rgb": a.reads_rgb,
+            "store_depth": a.reads_depth,
+            "beta_steps": schedule.total_updates,
+            "discount": a.discount,
+        },
+        "replay",
+    )
+    return a, r
+
+
+# ---------------------------------------------------------------------- building from plain data
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "tiny": {
-        "image_size": 32,
-        "replay_capacity": 5000,
-        "eval_every_steps": 250,
-        "eval_episodes": 4,
-        "log_every_steps": 25,
-        "checkpoint_every_steps": 250,
-        "max_episode_steps": 200,
-        "random_steps": 50,
-        "update_after_steps": 100,
+        "env": {"camera": {"width_px": 32, "height_px": 32}, "max_episode_steps": 200},
+        "replay": {"capacity": 5000},
+        "schedule": {
+            "eval_every_steps": 250,
+            "eval_episodes": 4,
+            "log_every_steps": 25,
+            "checkpoint_every_steps": 250,
+            "random_steps": 50,
+            "update_after_steps": 100,
+        },
         # Small networks, and SAC settings that learn within minutes on a CPU: a low initial α that
         # adapts fast (the paper's α = 0.1 times the entropy outweighs eq. 3's progress reward of at most
         # 0.006 per step, so the policy stays near-random for long), and faster target tracking.
@@ -161,12 +308,40 @@ PRESETS: dict[str, dict[str, Any]] = {
         },
     },
 }
-"""``paper``: the SPEC defaults (kinematic dynamics, 100 px). ``tiny``: small images and networks for CPU
-demos and tests."""
+PRESETS["cpu"] = {
+    # Settings with which the agents learn within ~30 min on a 2-core CPU (SPEC §9, issue 12); each
+    # deviation from ``paper`` and its measured effect: docs/results.md.
+    "env": {
+        "camera": {"width_px": 32, "height_px": 32},
+        "max_episode_steps": 400,
+        "task": {"progress_scale": 1.0},
+    },
+    "replay": {"capacity": 50_000},
+    "schedule": {
+        "num_envs": 16,
+        "update_ratio": 0.125,
+        "random_steps": 1600,
+        "update_after_steps": 1600,
+        "eval_every_steps": 8000,
+        "eval_episodes": 8,
+        "scenario_episodes": 4,
+        "log_every_steps": 800,
+        "checkpoint_every_steps": 16_000,
+    },
+    "agent": {
+        **PRESETS["tiny"]["agent"],
+        "batch_size": 128,
+        "hidden_dim": 256,
+        "range_max_m": 2.0,
+    },
+}
+
+"""Partial trees. ``paper``: the SPEC defaults (kinematic dynamics, 100 px). ``tiny``: small images and
+networks for CPU demos and tests. ``cpu``: what learns fastest per wall-clock minute on a 2-core CPU."""
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: JSON (numbers, true/false, null, quoted strings), else the raw string."""
+    """A ``--set`` value: JSON (numbers, true/false, null, quoted strings, lists), else the raw string."""
     lowered = text.strip().lower()
     if lowered in ("none", "null"):
         return None
@@ -178,47 +353,255 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def _tree_class(path: tuple[str, ...]):
+    """The dataclass at ``path`` of the tree (``()`` → RunConfig), or None for a leaf."""
+    hints_of = _node_types()
+    cls: Any = RunConfig
+    for name in path:
+        cls = hints_of(cls).get(name)
+        if cls is None or not dataclasses.is_dataclass(cls):
+            return None
+    return cls
+
+
+def _node_types():
+    import typing
+
+    from cuprl.agents.config import AgentConfig
+    from cuprl.envs.config import EnvConfig
+    from cuprl.replay import ReplayConfig
+
+    top = {"env": EnvConfig, "agent": AgentConfig, "replay": ReplayConfig, "schedule": Schedule}
+
+    def hints(cls) -> dict[str, Any]:
+        if cls is RunConfig:
+            return {**{f.name: None for f in dataclasses.fields(RunConfig)}, **top}
+        return {f.name: typing.get_type_hints(cls).get(f.name) for f in dataclasses.fields(cls)}
+
+    return hints
+
+
+def check_key(key: str) -> tuple[str, ...]:
+    """The path of a dotted ``--set`` key, checked against the tree.
+
+    Raises:
+        ConfigError: an unknown key (naming the valid ones at that level) or a derived one.
+    """
+    path = tuple(key.split("."))
+    if key in DERIVED:
+        raise ConfigError(f"--set {key}: this leaf follows from {DERIVED[key]} and cannot be set")
+    hints_of = _node_types()
+    cls: Any = RunConfig
+    for i, name in enumerate(path):
+        fields = hints_of(cls)
+        where = ".".join(path[:i]) or "the run"
+        if name not in fields:
+            close = difflib.get_close_matches(name, fields, n=1)
+            hint = f" Did you mean '{'.'.join((*path[:i], close[0]))}'?" if close else ""
+            valid = ", ".join(n for n in sorted(fields) if ".".join((*path[:i], n)) not in DERIVED)
+            raise ConfigError(f"--set {key}: unknown key.{hint} Valid keys of {where}: {valid}")
+        cls = fields[name]
+        if i < len(path) - 1 and not dataclasses.is_dataclass(cls):
+            raise ConfigError(f"--set {key}: {'.'.join(path[: i + 1])} is a value, not a table")
+    if dataclasses.is_dataclass(cls):
+        valid = ", ".join(sorted(f"{key}.{n}" for n in hints_of(cls) if f"{key}.{n}" not in DERIVED))
+        raise ConfigError(f"--set {key}: a table, not a value; set one of its keys: {valid}")
+    return path
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _merge(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
+
+
+def _check_tree(data: Mapping[str, Any], prefix: tuple[str, ...] = ()) -> None:
+    """Every key of a (partial) tree exists and is settable; tables hold tables or values."""
+    for key, value in data.items():
+        path = (*prefix, str(key))
+        if _tree_class(path) is None:
+            check_key(".".join(path))
+        elif not isinstance(value, Mapping):
+            raise ConfigError(f"{'.'.join(path)}: expected a table of keys, got {value!r}")
+        else:
+            _check_tree(value, path)
+
+
+def config_from_dict(data: Mapping[str, Any], where: str = "config") -> RunConfig:
+    """A :class:`RunConfig` from a (partial) tree: ``config.json`` or a preset merged with overrides.
+
+    Missing leaves take their defaults; derived leaves are derived. A flat format-1 ``config.json`` (cuprl
+    0.1) is translated first.
+
+    Raises:
+        ConfigError: an unknown or derived key, a bad value, or a ``format`` this version cannot read.
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: expected a table of keys, got {type(data).__name__}")
+    data = dict(data)
+    fmt = data.pop("format", None)
+    if fmt is None and ("steps" in data or "world" in data):
+        data = _from_format_1(data)
+    elif fmt not in (None, CONFIG_FORMAT):
+        raise ConfigError(
+            f"{where}: config format {fmt!r}; this version of cuprl reads formats 1 and {CONFIG_FORMAT}"
+        )
+    try:
+        _check_tree(data)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    from cuprl.envs.config import EnvConfig
+
+    env = from_dict(EnvConfig, _merge(ENV_DEFAULTS, data.get("env", {})), "env")
+    schedule = from_dict(Schedule, data.get("schedule", {}), "schedule")
+    top = {k: data[k] for k in ("algo", "seed", "device") if k in data}
+    algo = top.get("algo", "cuprl")
+    if not isinstance(algo, str):
+        raise ConfigError(f"algo={algo!r} must be an algorithm name")
+    from cuprl.agents.config import ALGORITHMS
+
+    if algo not in ALGORITHMS:  # the RunConfig raises the full message; fail before deriving
+        return RunConfig(algo=algo)
+    agent, replay = _derive(algo, env, data.get("agent", {}), data.get("replay", {}), schedule)
+    return RunConfig(env=env, agent=agent, replay=replay, schedule=schedule, **top)
+
+
+_FORMAT_1 = {
+    "world": ("env", "world"),
+    "max_episode_steps": ("env", "max_episode_steps"),
+    "replay_capacity": ("replay", "capacity"),
+    "updates_per_step": ("schedule", "update_ratio"),
+}
+_FORMAT_1_SCHEDULE = (
+    "steps",
+    "num_envs",
+    "eval_every_steps",
+    "eval_episodes",
+    "random_steps",
+    "update_after_steps",
+    "log_every_steps",
+    "checkpoint_every_steps",
+)
+
+
+def _from_format_1(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """The tree of a format-1 (flat TrainConfig) ``config.json``."""
+    tree: dict[str, Any] = {"env": {}, "replay": {}, "schedule": {}}
+    for key, value in flat.items():
+        if key in ("algo", "seed", "device"):
+            tree[key] = value
+        elif key in _FORMAT_1:
+            node, leaf = _FORMAT_1[key]
+            tree[node][leaf] = value
+        elif key in _FORMAT_1_SCHEDULE:
+            tree["schedule"][key] = value
+        elif key == "image_size":
+            tree["env"]["camera"] = {"width_px": value, "height_px": value}
+        elif key == "dynamics":
+            tree["env"]["dynamics"] = {"model": value}
+        elif key == "agent":
+            tree["agent"] = {k: v for k, v in dict(value).items() if f"agent.{k}" not in DERIVED}
+        else:
+            raise ConfigError(f"format-1 config: unknown key {key!r}")
+    return tree
+
+
 def make_config(
     preset: str = "paper", overrides: Mapping[str, Any] | Sequence[str] = (), **fields: Any
-) -> TrainConfig:
-    """A :class:`TrainConfig` from a preset, then ``fields``, then ``overrides``.
+) -> RunConfig:
+    """A :class:`RunConfig` from a preset, then ``fields``, then ``overrides``.
 
     Args:
         preset: a name of :data:`PRESETS`.
-        overrides: ``{"dotted.key": value}`` or ``["key=value", ...]`` (``--set``); ``agent.X`` sets an
-            AgentConfig field.
-        fields: TrainConfig fields (e.g. ``algo``, ``steps``); ``None`` values are ignored.
+        overrides: ``{"dotted.key": value}`` or ``["dotted.key=value", ...]`` (``--set``).
+        fields: the common ones by name: ``algo``, ``seed``, ``device``, ``world`` (``env.world``),
+            ``steps`` (``schedule.steps``), ``num_envs`` (``schedule.num_envs``); ``None`` values are
+            ignored.
 
     Raises:
-        ConfigError: unknown preset, key (naming the valid keys) or bad value.
+        ConfigError: unknown preset, key (naming the valid keys), derived key or bad value.
     """
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
-    data: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in PRESETS[preset].items()}
-    data.update({k: v for k, v in fields.items() if v is not None})
-    if not isinstance(overrides, Mapping):
-        pairs = {}
-        for item in overrides:
-            key, sep, value = item.partition("=")
-            if not sep or not key.strip():
-                raise ConfigError(f"--set {item!r}: expected key=value (e.g. agent.hidden_dim=128)")
-            pairs[key.strip()] = parse_value(value)
-        overrides = pairs
-    valid = sorted(f.name for f in dataclasses.fields(TrainConfig))
-    for key, value in overrides.items():
-        head, _, rest = key.partition(".")
-        if head not in valid or (head == "agent") != bool(rest) or "." in rest:
-            raise ConfigError(
-                f"--set {key}: unknown key; valid keys: {', '.join(k for k in valid if k != 'agent')}, "
-                "and agent.<AgentConfig field> (e.g. agent.hidden_dim)"
-            )
-        if head == "agent":
-            data.setdefault("agent", {})[rest] = value
+    data = _merge({}, PRESETS[preset])
+    shortcuts = {
+        "world": ("env", "world"),
+        "steps": ("schedule", "steps"),
+        "num_envs": ("schedule", "num_envs"),
+    }
+    for key, value in fields.items():
+        if value is None:
+            continue
+        if key in ("algo", "seed", "device"):
+            data[key] = value
+        elif key in shortcuts:
+            data = _merge(data, {shortcuts[key][0]: {shortcuts[key][1]: value}})
         else:
-            data[head] = value
-    return from_dict(TrainConfig, data, "TrainConfig")
+            raise ConfigError(
+                f"make_config: unknown field {key!r}; give algo, seed, device, world, steps or num_envs"
+            )
+    for key, value in _pairs(overrides).items():
+        path = check_key(key)
+        node: Any = value
+        for name in reversed(path):
+            node = {name: node}
+        data = _merge(data, node)
+    return config_from_dict(data, f"preset {preset!r} with --set")
 
 
-def config_dict(cfg: TrainConfig) -> dict[str, Any]:
-    """The JSON form of ``cfg`` (``config.json``, the checkpoint's ``config``)."""
-    return dataclasses.asdict(cfg)
+def _pairs(overrides: Mapping[str, Any] | Sequence[str]) -> dict[str, Any]:
+    if isinstance(overrides, Mapping):
+        return dict(overrides)
+    pairs = {}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set {item!r}: expected key=value (e.g. agent.hidden_dim=128)")
+        pairs[key.strip()] = parse_value(value)
+    return pairs
+
+
+def config_dict(cfg: RunConfig) -> dict[str, Any]:
+    """The JSON form of ``cfg`` (``config.json``, the checkpoint's ``config``): the whole tree without the
+    derived leaves, so each fact appears once."""
+
+    def strip(node: Any, prefix: str) -> Any:
+        if not isinstance(node, dict):
+            return list(node) if isinstance(node, tuple) else node
+        out = {}
+        for key, value in node.items():
+            dotted = f"{prefix}.{key}" if prefix else key
+            if dotted not in DERIVED:
+                out[key] = strip(value, dotted)
+        return out
+
+    tree = strip(dataclasses.asdict(cfg), "")
+    return {"format": CONFIG_FORMAT, **tree}
+
+
+def differences(a: RunConfig, b: RunConfig) -> list[str]:
+    """The dotted leaves in which two runs' settings differ, ``schedule.steps`` (and what derives from it)
+    aside: a resumed run may train longer."""
+
+    def leaves(node: Any, prefix: str) -> dict[str, Any]:
+        if not isinstance(node, dict):
+            return {prefix: node}
+        out: dict[str, Any] = {}
+        for key, value in node.items():
+            out.update(leaves(value, f"{prefix}.{key}" if prefix else key))
+        return out
+
+    mine = leaves(config_dict(with_steps(a, b.schedule.steps)), "")
+    theirs = leaves(config_dict(b), "")
+    return sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k))
+
+
+def with_steps(cfg: RunConfig, steps: int) -> RunConfig:
+    """``cfg`` with a new ``schedule.steps`` (and what derives from it)."""
+    data = config_dict(cfg)
+    data["schedule"]["steps"] = steps
+    return config_from_dict(data)
