@@ -584,3 +584,52 @@ def test_bytes_per_transition_stores_each_frame_once():
     buffer = make(capacity=64, num_envs=2)
     allocated = buffer.storage.nbytes + buffer.sampler.tree.nodes.nbytes + buffer.sampler.valid.nbytes
     assert bytes_needed(buffer.cfg, HW, POSE, ACT, 2) == allocated
+
+
+# ---------------------------------------------------------------------- n-step returns
+@settings(max_examples=30, deadline=None)
+@given(
+    num_envs=st.integers(1, 3),
+    k=st.integers(1, 3),
+    n_step=st.integers(2, 5),
+    extra=st.integers(1, 10),
+    steps=st.integers(2, 40),
+    p_end=st.sampled_from([0.0, 0.15, 0.4]),
+    seed=st.integers(0, 2**16),
+)
+def test_n_step_returns_equal_the_naive_sum_over_the_episode(num_envs, k, n_step, extra, steps, p_end, seed):
+    gamma = 0.9
+    c = k + extra
+    buffer = make(c * num_envs, num_envs, frame_stack=k, n_step=n_step, discount=gamma, prioritized=False)
+    naive = run(buffer, steps, seed, p_term=p_end, p_trunc=p_end)
+    idx = valid_indices(buffer)
+    if not idx.numel():
+        return
+    env, step = buffer.locate(idx)
+    batch = buffer.get(idx)
+    for row, (i, t) in enumerate(zip(env.tolist(), step.tolist())):
+        first = naive[(i, t)]
+        total, factor, last = first.reward, gamma, first
+        for j in range(1, n_step):
+            nxt = naive.get((i, t + j))
+            if last.terminated or last.truncated or nxt is None:  # episode over, or not stored yet
+                break
+            total += factor * nxt.reward
+            factor *= gamma
+            last = nxt
+        assert batch.reward[row].item() == pytest.approx(total, rel=1e-5, abs=1e-5)
+        assert batch.discount[row].item() == pytest.approx(factor, rel=1e-6)
+        assert batch.done[row].item() == float(last.terminated)
+        assert bool(batch.truncated[row]) == last.truncated
+        np.testing.assert_array_equal(batch.pose[row].numpy(), first.pose)
+        np.testing.assert_array_equal(batch.next_pose[row].numpy(), last.next_pose)
+        np.testing.assert_array_equal(batch.rgb[row].numpy(), first.rgb)
+        np.testing.assert_array_equal(batch.next_rgb[row].numpy(), last.next_rgb)
+        np.testing.assert_array_equal(batch.next_depth[row].numpy(), last.next_depth)
+
+
+def test_one_step_batches_carry_no_discount():
+    buffer = make(64, 2)
+    run(buffer, 10, 0)
+    batch = buffer.sample(4)
+    assert batch.discount is None and batch.rgb.shape[1] == 3 * buffer.cfg.frame_stack

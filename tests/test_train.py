@@ -13,15 +13,16 @@ from cuprl.errors import CheckpointError, ConfigError
 from cuprl.train import make_config, train
 
 TINY = [
-    "image_size=16",
-    "eval_every_steps=40",
-    "eval_episodes=2",
-    "max_episode_steps=25",
-    "random_steps=10",
-    "update_after_steps=20",
-    "checkpoint_every_steps=20",
-    "log_every_steps=10",
-    "replay_capacity=500",
+    "env.camera.width_px=16",
+    "env.camera.height_px=16",
+    "schedule.eval_every_steps=40",
+    "schedule.eval_episodes=2",
+    "env.max_episode_steps=25",
+    "schedule.random_steps=10",
+    "schedule.update_after_steps=20",
+    "schedule.checkpoint_every_steps=20",
+    "schedule.log_every_steps=10",
+    "replay.capacity=500",
     "agent.batch_size=16",
     "agent.hidden_dim=32",
 ]
@@ -43,7 +44,7 @@ def test_short_run_writes_run_directory(tmp_path):
     summary = train(_cfg(60), tmp_path / "run", progress=False)
     run = tmp_path / "run"
     assert summary["step"] == 60
-    assert json.loads((run / "config.json").read_text())["steps"] == 60
+    assert json.loads((run / "config.json").read_text())["schedule"]["steps"] == 60
     ckpt = torch.load(run / "checkpoint.pt", weights_only=False)
     assert ckpt["step"] == 60 and ckpt["csv_rows"] == 6
     rows = _rows(run)
@@ -74,7 +75,7 @@ def test_resume_after_kill_keeps_each_row_once(tmp_path):
 def test_config_errors(tmp_path):
     with pytest.raises(ConfigError, match="Valid keys|valid keys"):
         make_config("tiny", ["agent.hiden_dim=3"], algo="cuprl", world="empty", steps=10)
-    with pytest.raises(ConfigError, match="valid keys"):
+    with pytest.raises(ConfigError, match="Valid keys"):
         make_config("tiny", ["nope=3"], algo="cuprl", world="empty", steps=10)
     with pytest.raises(ConfigError, match="preset"):
         make_config("huge", algo="cuprl", world="empty", steps=10)
@@ -122,3 +123,52 @@ def test_tensorboard_events_and_load_agent(tmp_path):
     assert saved.keys() == agent.state_dict().keys()
     with pytest.raises(CheckpointError, match="no checkpoint"):
         load_agent(tmp_path / "nowhere")
+
+
+def test_update_ratio_below_one_updates_every_kth_env_step_across_envs(tmp_path):
+    # 4 envs, 80 steps, updates after step 20 at 0.25 per env step: (80 - 20) * 0.25 = 15 updates.
+    cfg = make_config(
+        "tiny",
+        [*TINY, "schedule.num_envs=4", "schedule.update_ratio=0.25", "schedule.log_every_steps=20"],
+        algo="sac",
+        world="empty",
+        steps=80,
+        seed=0,
+        device="cpu",
+    )
+    summary = train(cfg, tmp_path / "run", progress=False)
+    assert (summary["step"], summary["updates"]) == (80, 15)
+
+
+def test_scenario_evaluation_is_logged_and_the_best_checkpoint_kept(tmp_path):
+    from cuprl.train import load_agent
+
+    cfg = make_config(
+        "tiny",
+        [*TINY, "schedule.scenario_episodes=2"],
+        algo="cuprl",
+        world="empty",
+        steps=80,
+        seed=0,
+        device="cpu",
+    )
+    run = tmp_path / "run"
+    summary = train(cfg, run, progress=False)
+    for key in ("eval/air-water_success", "eval/water-air_success", "eval/water-air_collision"):
+        assert 0.0 <= summary["metrics"][key] <= 1.0
+    best = torch.load(run / "best.pt", weights_only=False)
+    assert best["step"] in (40, 80) and best["best_score"] is not None
+    _, agent, step = load_agent(run, which="best")
+    assert step == best["step"]
+    with pytest.raises(ConfigError, match="choose one of"):
+        load_agent(run, which="middle")
+
+
+def test_bench_train_reports_rates_and_phase_shares():
+    from cuprl.train.bench import PHASES, bench_train
+
+    r = bench_train("sac", "tiny", seconds=1.0, sets=TINY, world="empty", device="cpu")
+    assert r["env_steps"] > 0 and r["env_steps_per_s"] > 0 and r["updates_per_s"] > 0
+    assert set(r["shares"]) == {*PHASES, "other"}
+    assert sum(r["shares"].values()) == pytest.approx(1.0, abs=0.05)
+    assert r["shares"]["update"] > 0 and r["shares"]["env_step"] > 0

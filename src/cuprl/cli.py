@@ -255,6 +255,19 @@ def cmd_bench_agent(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_train(args: argparse.Namespace) -> int:
+    from cuprl.train.bench import bench_train, summary_line
+
+    with _torch_threads(args.threads):
+        result = bench_train(
+            args.algo, args.preset, args.seconds, args.set, args.world, args.device, args.seed
+        )
+    print(summary_line(result))
+    if args.json:
+        _write_json(args.json, result)
+    return 0
+
+
 def _bench_sim_one(args: argparse.Namespace, n: int) -> dict:
     from cuprl import bench
 
@@ -349,7 +362,9 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
+    from cuprl.agents.config import ALGORITHMS
     from cuprl.sim.optics import WATER_PRESETS
+    from cuprl.train import PRESETS
 
     parser = argparse.ArgumentParser(
         prog="cuprl",
@@ -501,6 +516,26 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--json", help="write the result to this JSON file")
     agent.set_defaults(func=cmd_bench_agent)
 
+    tr = bench_sub.add_parser(
+        "train",
+        help="a training loop end to end: env-steps/s, updates/s, where the wall time goes",
+        description="Runs `cuprl train` itself in a temporary directory and stops it after --seconds of "
+        "steady state (the random warm-up excluded). Prints env-steps/s, updates/s and the share of wall "
+        "time in env step, act, replay add, replay sample, update, evaluation and logs/checkpoints.",
+    )
+    tr.add_argument("--algo", default="cuprl", choices=tuple(ALGORITHMS), help="algorithm (default: cuprl)")
+    tr.add_argument("--preset", default="cpu", choices=tuple(PRESETS), help="preset (default: cpu)")
+    tr.add_argument("--seconds", type=float, default=60.0, help="steady-state seconds to time (default 60)")
+    tr.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
+    tr.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    tr.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"), help="default: cpu")
+    tr.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="a dotted RunConfig leaf, as train"
+    )
+    tr.add_argument("--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)")
+    tr.add_argument("--json", help="write the result to this JSON file")
+    tr.set_defaults(func=cmd_bench_train)
+
     from cuprl.evaluate import cli as eval_cli
 
     eval_cli.add_bench_arguments(
@@ -510,9 +545,6 @@ def build_parser() -> argparse.ArgumentParser:
     from cuprl import demo
 
     demo.add_arguments(sub.add_parser("demo", help=demo.HELP, description=demo.DESCRIPTION))
-
-    from cuprl.agents.config import ALGORITHMS
-    from cuprl.train import PRESETS
 
     trn = sub.add_parser(
         "train",
@@ -554,8 +586,10 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a TrainConfig field (e.g. eval_every_steps=500, image_size=64) or an agent field "
-        "(agent.hidden_dim=128); repeatable; unknown keys are errors",
+        help="set a leaf of the run's configuration tree by its dotted key, e.g. "
+        "env.task.progress_scale=1.0, env.camera.width_px=64, agent.hidden_dim=128, replay.alpha=0.6, "
+        "schedule.update_ratio=0.25 (see cuprl.train.config); repeatable; unknown keys are errors naming "
+        "the valid ones",
     )
     trn.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     trn.add_argument("--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)")

@@ -310,7 +310,10 @@ class Agent:
             )
             _, next_action, next_log_pi, _ = self.actor(h_act, next_pose, generator=self.generator)
             tq1, tq2 = self.critic_target.q(self.critic_target.encoder.head(h_next), next_pose, next_action)
-            target_q = reward + not_done * cfg.discount * (torch.min(tq1, tq2) - self.alpha * next_log_pi)
+            gamma = batch.discount if getattr(batch, "discount", None) is not None else cfg.discount
+            if isinstance(gamma, Tensor):  # n-step returns: γ^m per transition
+                gamma = gamma.to(self.device, torch.float32).reshape(-1, 1)
+            target_q = reward + not_done * gamma * (torch.min(tq1, tq2) - self.alpha * next_log_pi)
 
         # 3. online encoder once: critic loss + contrastive loss, one backward, one encoder step
         h = self.critic.encoder.forward_conv(obs)

@@ -44,7 +44,9 @@ sensor's default settings; set ``config.range_sensor`` for others), ``camera`` (
 at all, for state-only agents; conflicts with ``depth_source="stereo"``, ``randomize=True`` and
 ``render_mode="rgb_array"``, which need images), ``depth`` (False: the camera renders RGB only and the
 ``depth`` key is absent, e.g. to prove an RGB policy never reads depth; conflicts with
-``depth_source="stereo"``).
+``depth_source="stereo"``), ``rgb`` (False: the camera renders depth only and the ``rgb`` key is absent,
+for depth-only agents). ``config`` may be an :class:`~cuprl.envs.config.EnvConfig`, whose
+``frame_stack`` the env then uses (``frame_stack=`` must agree with it).
 """
 
 from __future__ import annotations
@@ -78,6 +80,7 @@ _SHORTCUTS = (
     "range_sensor",
     "camera",
     "depth",
+    "rgb",
 )
 
 
@@ -131,12 +134,27 @@ def build_config(config: SimConfig | None = None, world: str | None = None, **sh
     if "depth" in shortcuts:  # the camera skips the depth image entirely (CameraConfig.render_depth)
         on = _flag("depth", shortcuts["depth"])
         cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, render_depth=on))
+    if "rgb" in shortcuts:  # the camera skips the RGB image entirely (CameraConfig.render_rgb)
+        on = _flag("rgb", shortcuts["rgb"])
+        cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, render_rgb=on))
     if "randomize" in shortcuts:  # all of SPEC §5.3 at its default ranges, or none of it
         on = bool(shortcuts["randomize"])
         cfg = dataclasses.replace(
             cfg, randomization=dataclasses.replace(cfg.randomization, enabled=on, camera_noise=on)
         )
     return cfg
+
+
+def _frame_stack(config: SimConfig | None, frame_stack: int | None) -> int:
+    """The env's k: the ``frame_stack`` argument, else an :class:`EnvConfig`'s, else 3 (paper)."""
+    from cuprl.envs.config import EnvConfig
+
+    own = config.frame_stack if isinstance(config, EnvConfig) else None
+    if frame_stack is not None and own is not None and frame_stack != own:
+        raise ConfigError(
+            f"frame_stack={frame_stack} conflicts with config.frame_stack={own}; give one of them"
+        )
+    return frame_stack if frame_stack is not None else own if own is not None else 3
 
 
 def _flag(name: str, value: Any) -> bool:
@@ -155,7 +173,8 @@ class TensorObs:
             frame-once replay stores).
         ranges: (N, beams) float32 m range-sensor readings (not stacked), or None without the sensor.
 
-    With ``camera=False`` the four image fields are None; with ``depth=False``, ``depth`` and ``depth_frame``.
+    With ``camera=False`` the four image fields are None; with ``depth=False``, ``depth`` and ``depth_frame``;
+    with ``rgb=False``, ``rgb`` and ``rgb_frame``.
     """
 
     rgb: Tensor | None
@@ -178,11 +197,12 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         device: str | torch.device = "cpu",
         render_mode: str | None = None,
         config: SimConfig | None = None,
-        frame_stack: int = 3,
+        frame_stack: int | None = None,
         **shortcuts: Any,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ConfigError(f"num_envs={num_envs!r} must be an integer >= 1")
+        frame_stack = _frame_stack(config, frame_stack)
         if not isinstance(frame_stack, int) or frame_stack < 1:
             raise ConfigError(f"frame_stack={frame_stack!r} must be an integer >= 1")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -202,7 +222,8 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         h, w, k = cam.height_px, cam.width_px, frame_stack
         obs_spaces: dict[str, spaces.Space] = {}
         if self.sim_config.camera_enabled:
-            obs_spaces["rgb"] = spaces.Box(0, 255, (3 * k, h, w), np.uint8)
+            if cam.render_rgb:
+                obs_spaces["rgb"] = spaces.Box(0, 255, (3 * k, h, w), np.uint8)
             if cam.render_depth:
                 obs_spaces["depth"] = spaces.Box(0, 255, (k, h, w), np.uint8)
         obs_spaces["pose"] = spaces.Box(
@@ -294,9 +315,11 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         ranges = res.ranges if self.sim_config.range_sensor.enabled else None
         if res.frames is None:  # camera off
             return TensorObs(None, None, res.pose, None, None, ranges)
-        rgb_frame = res.frames.rgb
-        depth_frame = res.frames.depth[:, None] if self.sim_config.camera.render_depth else None
-        self._rgb = _push_frame(self._rgb, rgb_frame, res.reset, self.frame_stack)
+        cam = self.sim_config.camera
+        rgb_frame = res.frames.rgb if cam.render_rgb else None
+        depth_frame = res.frames.depth[:, None] if cam.render_depth else None
+        if rgb_frame is not None:
+            self._rgb = _push_frame(self._rgb, rgb_frame, res.reset, self.frame_stack)
         if depth_frame is not None:
             self._depth = _push_frame(self._depth, depth_frame, res.reset, self.frame_stack)
         return TensorObs(self._rgb, self._depth, res.pose, rgb_frame, depth_frame, ranges)

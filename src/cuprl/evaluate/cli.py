@@ -72,6 +72,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="gif (default, Pillow) or mp4 (needs pip install 'imageio[ffmpeg]')",
     )
     parser.add_argument(
+        "--jitter-m", type=float, help="scenario start jitter, +- m in x, y, z (default: the run's, 0.1)"
+    )
+    parser.add_argument(
+        "--jitter-yaw-deg", type=float, help="scenario start jitter in yaw, +- deg (default: the run's, 5)"
+    )
+    parser.add_argument(
+        "--camera-noise",
+        action="store_true",
+        help="per-step camera noise (RGB Gaussian, depth noise growing with range), for image policies",
+    )
+    parser.add_argument(
+        "--checkpoint",
+        choices=("last", "best"),
+        default="last",
+        help="the run's last checkpoint (default) or best.pt, its best evaluation during training",
+    )
+    parser.add_argument(
         "--threads", type=int, default=0, help="torch CPU threads (default 0: torch's default)"
     )
     parser.set_defaults(func=run)
@@ -96,6 +113,10 @@ def run(args: argparse.Namespace) -> int:
             batch_size=args.batch_size,
             max_steps=args.max_steps,
             compile=args.compile,
+            checkpoint=args.checkpoint,
+            jitter_m=args.jitter_m,
+            jitter_yaw_deg=args.jitter_yaw_deg,
+            camera_noise=args.camera_noise,
             log=lambda text: print(text, flush=True),
         )
     return 0

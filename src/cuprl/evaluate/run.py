@@ -19,6 +19,8 @@ off and the range sensor on; depth policies get RGB and depth.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,18 +60,41 @@ def default_world(train_world: str) -> str:
     return f"{train_world}-test" if f"{train_world}-test" in shipped else train_world
 
 
-def env_options(cfg, video: bool = False, compile: bool = False) -> dict[str, Any]:
-    """The evaluation env's arguments for a run's :class:`~cuprl.train.TrainConfig` (module docstring).
+def env_options(
+    cfg,
+    video: bool = False,
+    compile: bool = False,
+    jitter_m: float | None = None,
+    jitter_yaw_deg: float | None = None,
+    camera_noise: bool = False,
+) -> dict[str, Any]:
+    """The evaluation env's arguments for a run's :class:`~cuprl.train.RunConfig` (module docstring).
 
     Args:
         video: a video is recorded, so the camera must be on even for a state policy.
         compile: render under ``torch.compile`` (faster for long evaluations; tens of seconds to build).
+        jitter_m, jitter_yaw_deg: the scenario start jitter, ± m in x, y, z and ± deg in yaw (None: the
+            run's, SPEC §9: 0.1 m, 5°); larger values make episodes differ more.
+        camera_noise: per-step camera noise (RGB Gaussian, depth noise growing with range; SPEC §5.3).
     """
     options = cfg.env_kwargs(evaluation=True)  # RGB policies: no depth; state: ranges, no camera
-    for key in ("world", "max_episode_steps"):  # evaluate() sets them from its own arguments
-        del options[key]
+    env = options["config"]
+    task = env.task
+    if jitter_m is not None:
+        task = dataclasses.replace(task, start_jitter_m=float(jitter_m))
+    if jitter_yaw_deg is not None:
+        task = dataclasses.replace(task, start_jitter_yaw_rad=math.radians(float(jitter_yaw_deg)))
+    randomization = env.randomization
+    if camera_noise:
+        if not env.camera_enabled:
+            raise ConfigError(
+                f"--camera-noise: the {cfg.algo} policy reads no camera, so there is no camera noise to add"
+            )
+        randomization = dataclasses.replace(randomization, camera_noise=True)
+    options["config"] = dataclasses.replace(env, task=task, randomization=randomization)
     if video:
         options["camera"] = True
+        options["rgb"] = True
     return {**options, "compile": compile}
 
 
@@ -87,6 +112,10 @@ def evaluate_run(
     max_steps: int | None = None,
     compile: bool = False,
     log=None,
+    checkpoint: str = "last",
+    jitter_m: float | None = None,
+    jitter_yaw_deg: float | None = None,
+    camera_noise: bool = False,
 ) -> list[RunEvaluation]:
     """Evaluate a ``cuprl train`` run's checkpoint and write one evaluation directory per scenario.
 
@@ -101,6 +130,8 @@ def evaluate_run(
         batch_size: env rows stepping together. max_steps: timeout (default the run's max_episode_steps).
         compile: render under ``torch.compile`` (see :func:`env_options`).
         log: ``log(text)`` for progress and summary lines (e.g. ``print``); None is silent.
+        checkpoint: ``last`` (``checkpoint.pt``) or ``best`` (``best.pt``, the best evaluation in training).
+        jitter_m, jitter_yaw_deg, camera_noise: see :func:`env_options`.
 
     Returns:
         One :class:`RunEvaluation` per scenario, in order.
@@ -134,13 +165,14 @@ def evaluate_run(
     if video:
         check_video_format(video_format)
     dev = resolve_device(device)
-    cfg, agent, step = load_agent(run, dev)
+    cfg, agent, step = load_agent(run, dev, which=checkpoint)
     world = world if world is not None else default_world(cfg.world)
     loaded = load_world(world)
     for name in scenarios:  # fail before the first scenario runs, not between them
         check_scenario(loaded, name)
     max_steps = cfg.max_episode_steps if max_steps is None else max_steps
-    options = env_options(cfg, video=video > 0, compile=compile)
+    options = env_options(cfg, video > 0, compile, jitter_m, jitter_yaw_deg, camera_noise)
+    task = options["config"].task
 
     def policy(obs) -> torch.Tensor:
         return agent.act(obs, deterministic=True)
@@ -170,10 +202,14 @@ def evaluate_run(
             algo=cfg.algo,
             train_world=cfg.world,
             checkpoint_step=step,
+            checkpoint=checkpoint,
+            start_jitter_m=task.start_jitter_m,
+            start_jitter_yaw_deg=round(math.degrees(task.start_jitter_yaw_rad), 6),
+            camera_noise=camera_noise,
             dynamics=cfg.dynamics,
             disturbances="wind and current (hydrone)" if cfg.dynamics == "hydrone" else "none (kinematic)",
             image_size=cfg.image_size,
-            policy_input=cfg.agent_config().policy_input,
+            policy_input=cfg.agent.policy_input,
             batch_size=min(batch_size, episodes),
             compile=compile,
             videos=[str(p.relative_to(target)) for p in videos],

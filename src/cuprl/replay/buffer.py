@@ -61,6 +61,11 @@ class ReplayConfig:
         store_rgb, store_depth: keep RGB / depth frames (ours: both; switch off what the algorithm never
             reads, e.g. RGB for the depth-only baselines: 30 KB of 40 KB per transition at 100 x 100;
             both off for an env without a camera and for the state-based ``sac``).
+        n_step: n of the n-step return *(paper: 1)*: a sampled transition's reward is
+            ``sum_{i<m} discount^i r_{t+i}`` and its next observation the one m steps on, m <= n the
+            steps until the episode ended (terminal or truncated) or the newest stored step;
+            ``ReplayBatch.discount`` is then ``discount^m``, the bootstrap's factor.
+        discount: γ of the n-step sum (the agent's; unused with ``n_step = 1``).
     """
 
     capacity: int = 100_000
@@ -72,9 +77,11 @@ class ReplayConfig:
     frame_stack: int = 3
     store_rgb: bool = True
     store_depth: bool = True
+    n_step: int = 1
+    discount: float = 0.99
 
     def __post_init__(self) -> None:
-        for name in ("capacity", "beta_steps", "frame_stack"):
+        for name in ("capacity", "beta_steps", "frame_stack", "n_step"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ConfigError(f"ReplayConfig.{name}={value!r} must be an integer >= 1")
@@ -90,6 +97,8 @@ class ReplayConfig:
         if not 0 <= self.beta0 <= 1:
             raise ConfigError(f"ReplayConfig.beta0={self.beta0!r} must lie in [0, 1]")
         check_positive("ReplayConfig.eps", self.eps)
+        if not 0 <= self.discount <= 1:
+            raise ConfigError(f"ReplayConfig.discount={self.discount!r} must lie in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -97,11 +106,13 @@ class ReplayBatch:
     """A sampled batch of B transitions, on the buffer's device.
 
     The k + 1 distinct frames of each transition are gathered once; the stacks are views of them
-    (``rgb`` and ``next_rgb`` overlap in k - 1 frames): read them, do not modify them in place.
+    (``rgb`` and ``next_rgb`` overlap in k - 1 frames): read them, do not modify them in place. With
+    n-step returns (``n_step > 1``) the two stacks are k frames each, gathered side by side (2k frames).
 
     Attributes:
-        rgb_frames: (B, k + 1, 3, H, W) uint8, oldest first, or None without stored RGB.
-        depth_frames: (B, k + 1, H, W) uint8, or None without stored depth.
+        rgb_frames: (B, k + 1, 3, H, W) uint8, oldest first, or None without stored RGB; (B, 2k, ...)
+            with n-step returns: the observation's k frames, then the next observation's.
+        depth_frames: (B, k + 1, H, W) uint8, or None without stored depth; (B, 2k, H, W) as above.
         pose, next_pose: (B, P) float32.
         action: (B, A) float32. reward: (B,) float32.
         done: (B,) float32, 1 where the step was **terminal** (the bootstrap mask); time-limit
@@ -113,6 +124,10 @@ class ReplayBatch:
             transitions overwritten since).
         ranges, next_ranges: (B, R) float32 m range-sensor vectors of the observation and the next one,
             or None for a buffer without them (``ranges_dim=0``).
+        discount: (B,) float32 γ^m, the factor of the bootstrap term for an m-step return, or None for
+            one-step transitions (the agent's γ applies).
+        stack: k, the frames per stack (0: no frames); set with n-step returns, where it tells the two
+            stacks apart.
     """
 
     rgb_frames: Tensor | None
@@ -128,31 +143,35 @@ class ReplayBatch:
     sampled_at: int
     ranges: Tensor | None = None
     next_ranges: Tensor | None = None
+    discount: Tensor | None = None
+    stack: int | None = None
 
     @property
     def frame_stack(self) -> int:
+        if self.stack is not None:
+            return self.stack
         frames = self.rgb_frames if self.rgb_frames is not None else self.depth_frames
         return frames.shape[1] - 1 if frames is not None else 0
 
     @property
     def rgb(self) -> Tensor | None:
         """(B, 3k, H, W) uint8 observation stack, oldest frame first (the env's ``rgb``)."""
-        return None if self.rgb_frames is None else self.rgb_frames[:, :-1].flatten(1, 2)
+        return None if self.rgb_frames is None else self.rgb_frames[:, : self.frame_stack].flatten(1, 2)
 
     @property
     def next_rgb(self) -> Tensor | None:
         """(B, 3k, H, W) uint8 next-observation stack."""
-        return None if self.rgb_frames is None else self.rgb_frames[:, 1:].flatten(1, 2)
+        return None if self.rgb_frames is None else self.rgb_frames[:, -self.frame_stack :].flatten(1, 2)
 
     @property
     def depth(self) -> Tensor | None:
         """(B, k, H, W) uint8 observation depth stack (the env's ``depth``)."""
-        return None if self.depth_frames is None else self.depth_frames[:, :-1]
+        return None if self.depth_frames is None else self.depth_frames[:, : self.frame_stack]
 
     @property
     def next_depth(self) -> Tensor | None:
         """(B, k, H, W) uint8 next-observation depth stack."""
-        return None if self.depth_frames is None else self.depth_frames[:, 1:]
+        return None if self.depth_frames is None else self.depth_frames[:, -self.frame_stack :]
 
     def __len__(self) -> int:
         return self.indices.numel()
@@ -487,27 +506,53 @@ class ReplayBuffer:
         st, n = self.storage, self.num_envs
         pos, env = indices // n, indices % n
         positions = st.frame_positions(pos, env)
+        prev = positions[:, -2]
+        reward, end, discount = st.reward[pos, env], pos, None
+        if self.cfg.n_step > 1:
+            reward, end, discount = self._n_step(pos, env)
+            k = st.frame_stack
+            positions = torch.cat([positions[:, :k], st.frame_positions(end, env)[:, 1:]], dim=1)
         out_rgb = out_depth = None
         if out is not None and out.indices.numel() == indices.numel():
             out_rgb, out_depth = out.rgb_frames, out.depth_frames
         rgb, depth = st.gather_frames(positions, env, out_rgb, out_depth)
-        prev = positions[:, -2]
         ranges = st.ranges
         return ReplayBatch(
             rgb_frames=rgb,
             depth_frames=depth,
             pose=st.pose[prev, env],
             action=st.action[pos, env],
-            reward=st.reward[pos, env],
-            next_pose=st.pose[pos, env],
-            done=st.terminated[pos, env].to(torch.float32),
-            truncated=st.truncated[pos, env],
+            reward=reward,
+            next_pose=st.pose[end, env],
+            done=st.terminated[end, env].to(torch.float32),
+            truncated=st.truncated[end, env],
             weights=weights,
             indices=indices,
             sampled_at=self.writer.steps,
             ranges=None if ranges is None else ranges[prev, env],
-            next_ranges=None if ranges is None else ranges[pos, env],
+            next_ranges=None if ranges is None else ranges[end, env],
+            discount=discount,
+            stack=st.frame_stack if self.cfg.n_step > 1 else None,
         )
+
+    def _n_step(self, pos: Tensor, env: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """(reward, end, discount) of the n-step returns of the transitions ending at ``pos`` (B,):
+        the discounted reward sum, the slot of the bootstrap observation and γ^m (see ReplayConfig)."""
+        st, c, gamma = self.storage, self.storage.capacity_per_env, self.cfg.discount
+        newest = (self.writer.steps - 1) % c
+        ahead = (newest - pos) % c  # later steps stored after pos (the ring never wraps onto pos)
+        reward = st.reward[pos, env].clone()
+        factor = torch.full_like(reward, gamma)
+        end = pos
+        alive = ~(st.terminated[pos, env] | st.truncated[pos, env])
+        for i in range(1, self.cfg.n_step):
+            nxt = (end + 1) % c
+            go = alive & (ahead >= i) & ~st.start[nxt, env]
+            reward = reward + torch.where(go, factor * st.reward[nxt, env], 0.0)
+            factor = torch.where(go, factor * gamma, factor)
+            end = torch.where(go, nxt, end)
+            alive = go & ~(st.terminated[nxt, env] | st.truncated[nxt, env])
+        return reward, end, factor
 
     def locate(self, indices: Tensor) -> tuple[Tensor, Tensor]:
         """``(env, step)`` of the next observation of each flat index: its env and its env-step number."""

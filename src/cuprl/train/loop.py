@@ -3,15 +3,22 @@
 The run directory and its files: :mod:`cuprl.train.rundir`.
 
 Counting: a *step* is one environment transition. With ``num_envs = K`` every vector step adds K steps
-and does ``updates_per_step * K`` agent updates (paper: one update per env step), so ``steps``,
-``eval_every_steps``, ``log_every_steps`` and ``checkpoint_every_steps`` must be multiples of K.
+(one policy forward acts for all K envs) and earns ``update_ratio * K`` agent updates (paper: one update
+per env step); a fractional remainder carries over, so ``update_ratio = 0.25`` makes one update every 4
+env steps. ``steps``, ``eval_every_steps``, ``log_every_steps`` and ``checkpoint_every_steps`` must be
+multiples of K. The settings are the run's :class:`~cuprl.train.config.RunConfig` (``cfg.schedule``).
 
 Evaluation: ``eval_episodes`` episodes run in parallel on a separate vector env of as many envs (same
 world, training episodes: random start and goal, the goal respawns on arrival), deterministic policy,
 fixed seed ``seed + EVAL_SEED_OFFSET`` every time, so successive evaluations see the same starts. An
 episode lasts until collision or ``max_episode_steps``. Logged: ``eval/return`` (mean undiscounted
 return), ``eval/success`` (fraction of episodes with at least one arrival, d < 0.4 m), ``eval/arrivals``
-(mean arrivals per episode), ``eval/collision`` (fraction ended by a collision), ``eval/length``.
+(mean arrivals per episode), ``eval/collision`` (fraction ended by a collision), ``eval/length``. With
+``schedule.scenario_episodes = n > 0``, each evaluation also runs n episodes of each fixed scenario of the
+training world (``cuprl.evaluate``'s runner and env, seeds from ``seed + EVAL_SEED_OFFSET``), logged as
+``eval/air-water_success``, ``eval/water-air_success`` and their ``_collision`` rates. After every
+evaluation that beats the best so far (mean scenario success when logged, else ``eval/success``; ties
+broken by ``eval/return``) the agent is also saved as ``best.pt``.
 
 Resume: the checkpoint keeps the agent (networks, optimizers, generator), the step and update counts,
 the torch / numpy / python RNG states, the random-action generator, the env reset seed and the number
@@ -25,6 +32,7 @@ run therefore does not reproduce the uninterrupted one bit for bit.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import random
@@ -35,11 +43,19 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import Tensor
 
 from cuprl.errors import CuprlError
-from cuprl.train.config import TrainConfig, config_dict
+from cuprl.train.config import RunConfig, config_dict
 from cuprl.train.logs import CsvLog, Progress, tensorboard_writer
-from cuprl.train.rundir import CHECKPOINT_FILE, CHECKPOINT_FORMAT, METRICS_FILE, open_run, write_checkpoint
+from cuprl.train.rundir import (
+    BEST_FILE,
+    CHECKPOINT_FILE,
+    CHECKPOINT_FORMAT,
+    METRICS_FILE,
+    open_run,
+    write_checkpoint,
+)
 
 EVAL_SEED_OFFSET = 100_000
 """Eval env seed = ``seed + EVAL_SEED_OFFSET`` (its envs get consecutive seeds from there)."""
@@ -54,12 +70,13 @@ class TrainingDivergedError(CuprlError, FloatingPointError):
 
 
 def train(
-    cfg: TrainConfig | None,
+    cfg: RunConfig | None,
     out_dir: str | os.PathLike,
     resume: bool = False,
     logger: Logger | None = None,
     progress: bool = True,
     steps: int | None = None,
+    timer: PhaseTimer | None = None,
 ) -> dict[str, Any]:
     """Train ``cfg.algo`` and write the run directory (see the module docstring).
 
@@ -71,6 +88,7 @@ def train(
         logger: called as ``logger(step, metrics)`` for every log row, after the CSV write.
         progress: draw a progress bar on stderr.
         steps: with ``resume``, a new total step count (>= the checkpoint's).
+        timer: a :class:`PhaseTimer` that charges wall time to the loop's phases (``cuprl bench train``).
 
     Returns:
         ``{"step", "updates", "time_s", "out_dir", "metrics"}``: metrics is the last value of every
@@ -83,7 +101,7 @@ def train(
     """
     out = Path(out_dir)
     cfg, state = open_run(cfg, out, resume, steps)
-    run = _Run(cfg, out, state, logger, progress)
+    run = _Run(cfg, out, state, logger, progress, timer)
     try:
         run.loop()
     finally:
@@ -94,18 +112,27 @@ def train(
 class _Run:
     """The state of one training run; :meth:`loop` is the loop."""
 
-    def __init__(self, cfg: TrainConfig, out: Path, state: dict | None, logger: Logger | None, bar: bool):
+    def __init__(
+        self,
+        cfg: RunConfig,
+        out: Path,
+        state: dict | None,
+        logger: Logger | None,
+        bar: bool,
+        timer: PhaseTimer | None = None,
+    ):
         import gymnasium
 
         import cuprl  # noqa: F401  (registers cuprl/HUAUVNav-v0)
         from cuprl.agents import Agent
         from cuprl.envs.huauv_nav import resolve_device
-        from cuprl.replay import ReplayBuffer, ReplayConfig
+        from cuprl.replay import ReplayBuffer
 
         self.cfg, self.out, self.logger = cfg, out, logger
         self.device = resolve_device(cfg.device)
-        self.agent_cfg = cfg.agent_config()
-        k = cfg.num_envs
+        self.agent_cfg = cfg.agent
+        s = cfg.schedule
+        k = s.num_envs
 
         def make_env(n: int, evaluation: bool):
             return gymnasium.make_vec(
@@ -116,24 +143,15 @@ class _Run:
                 **cfg.env_kwargs(evaluation),
             )
 
-        self.env, self.eval_env = make_env(k, False), make_env(cfg.eval_episodes, True)
+        self.env, self.eval_env = make_env(k, False), make_env(s.eval_episodes, True)
         pose_dim = self.env.single_observation_space["pose"].shape[0]
         action_dim = self.env.single_action_space.shape[0]
         self.agent = Agent(self.agent_cfg, pose_dim, action_dim, self.device, seed=cfg.seed)
-        a = self.agent_cfg
-        replay_cfg = ReplayConfig(
-            capacity=cfg.replay_capacity,
-            prioritized=a.prioritized,
-            # β reaches 1 at the run's last update (ours; the ref code anneals over 100 000 samples)
-            beta_steps=max(1, (cfg.steps - cfg.update_after_steps) * cfg.updates_per_step),
-            frame_stack=a.frame_stack,
-            store_rgb=a.reads_rgb,
-            store_depth=a.reads_depth,
-        )
-        self.replay = ReplayBuffer.for_env(replay_cfg, self.env, seed=cfg.seed)
+        self.replay = ReplayBuffer.for_env(cfg.replay, self.env, seed=cfg.seed)
         self.action_gen = torch.Generator(device=self.device)
         self.action_gen.manual_seed(cfg.seed + 2)
         self.step, self.updates, self.csv_rows, self.elapsed_s = 0, 0, 0, 0.0
+        self.update_credit, self.best_score = 0.0, -math.inf
         self.env_seed = cfg.seed
         if state is None:
             random.seed(cfg.seed)
@@ -141,39 +159,44 @@ class _Run:
             torch.manual_seed(cfg.seed)
         else:
             self._restore(state)
+        self.timer = timer if timer is not None else PhaseTimer(None)
         self.csv = CsvLog(out / METRICS_FILE, self.csv_rows)
         self.tb = tensorboard_writer(out / "tb", purge_step=self.step if state is not None else None)
-        self.bar = Progress(cfg.steps, self.step) if bar else None
+        self.bar = Progress(s.steps, self.step) if bar else None
         self.pending: dict[str, list[float]] = {}
         self.last: dict[str, float] = {}
-        self.ep_return = torch.zeros(k, device=self.device)
-        self.ep_length = torch.zeros(k, dtype=torch.int64, device=self.device)
-        self.reset_rows = torch.zeros(k, dtype=torch.bool, device=self.device)
+        self.episodes = _EpisodeStats(k, self.device)
         self.t_row, self.step_row = time.perf_counter(), self.step
         self.t_start, self.elapsed_at_start = time.perf_counter(), self.elapsed_s
 
     # ------------------------------------------------------------------ the loop
     def loop(self) -> None:
         """act → step → store → update → maybe evaluate → maybe log → maybe checkpoint."""
-        cfg, k = self.cfg, self.cfg.num_envs
+        s, k, t = self.cfg.schedule, self.cfg.schedule.num_envs, self.timer
         obs = self._start()
-        while self.step < cfg.steps:
-            action = self._act(obs)
-            obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
-            self.replay.add(obs, action, reward, terminated, truncated)
-            self._track_episodes(reward, terminated, truncated)
+        while self.step < s.steps:
+            with t("act"):
+                action = self._act(obs)
+            with t("env_step"):
+                obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
+            with t("replay_add"):
+                self.replay.add(obs, action, reward, terminated, truncated)
+                self.episodes.track(reward, terminated, truncated)
             self.step += k
-            if self.step > cfg.update_after_steps:
-                self._update(cfg.updates_per_step * k)
-            evaluate = _crossed(self.step, k, cfg.eval_every_steps)
+            self._update(self._updates_due())
+            evaluate = _crossed(self.step, k, s.eval_every_steps)
             if evaluate:
-                self._record(self._evaluate())
-            if evaluate or _crossed(self.step, k, cfg.log_every_steps) or self.step >= cfg.steps:
-                self._log_row()
-            if _crossed(self.step, k, cfg.checkpoint_every_steps) or self.step >= cfg.steps:
-                self._checkpoint()
-            if self.bar is not None:
-                self.bar.update(self.step, self.last)
+                with t("evaluate"):
+                    self._record(self._evaluate())
+            with t("log_checkpoint"):
+                if evaluate or _crossed(self.step, k, s.log_every_steps) or self.step >= s.steps:
+                    self._log_row()
+                if _crossed(self.step, k, s.checkpoint_every_steps) or self.step >= s.steps:
+                    self._checkpoint()
+                if evaluate:
+                    self._maybe_keep_best()
+                if self.bar is not None:
+                    self.bar.update(self.step, self.last)
 
     def _start(self):
         """Reset the training env and store the reset; on resume, refill the replay (not counted)."""
@@ -181,26 +204,41 @@ class _Run:
         self.replay.add(obs)
         if self.step == 0:
             return obs
-        for _ in range(math.ceil(self.cfg.update_after_steps / self.cfg.num_envs)):
+        s = self.cfg.schedule
+        for _ in range(math.ceil(s.update_after_steps / s.num_envs)):
             action = self._random_action()
             obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
             self.replay.add(obs, action, reward, terminated, truncated)
         return obs
 
     def _act(self, obs) -> torch.Tensor:
-        if self.step < self.cfg.random_steps:
+        if self.step < self.cfg.schedule.random_steps:
             return self._random_action()
-        return self.agent.act(obs, deterministic=False)
+        return self.agent.act(obs, deterministic=False)  # one forward for all K envs
 
     def _random_action(self) -> torch.Tensor:
-        shape = (self.cfg.num_envs, self.env.single_action_space.shape[0])
+        shape = (self.cfg.schedule.num_envs, self.env.single_action_space.shape[0])
         u = torch.rand(shape, generator=self.action_gen, device=self.device)
         return u * 2 - 1  # uniform on [-1, 1]^A
 
+    def _updates_due(self) -> int:
+        """Updates owed after this vector step: ``update_ratio`` per env step past the warm-up, the
+        fraction carried over (0.25 with K = 1: one update every 4th step)."""
+        s = self.cfg.schedule
+        if self.step <= s.update_after_steps:
+            return 0
+        self.update_credit += s.num_envs * s.update_ratio
+        n = math.floor(self.update_credit + 1e-9)
+        self.update_credit -= n
+        return n
+
     def _update(self, n: int) -> None:
+        t = self.timer
         for _ in range(n):
-            batch = self.replay.sample(self.agent_cfg.batch_size)
-            metrics = self.agent.update(batch, self.updates, buffer=self.replay)
+            with t("replay_sample"):
+                batch = self.replay.sample(self.agent_cfg.batch_size)
+            with t("update"):
+                metrics = self.agent.update(batch, self.updates, buffer=self.replay)
             self.updates += 1
             bad = {key: v for key, v in metrics.items() if not math.isfinite(v)}
             if bad:
@@ -212,24 +250,30 @@ class _Run:
                 )
             self._record(metrics)
 
-    def _track_episodes(self, reward, terminated, truncated) -> None:
-        # Rows that ended last step were reset by this one (NEXT_STEP autoreset): not a transition.
-        live = ~self.reset_rows
-        self.ep_return += torch.where(live, reward.to(self.ep_return.dtype), 0.0)
-        self.ep_length += live.long()
-        done = terminated | truncated
-        self.reset_rows = done
-        if bool(done.any()):
-            for value in self.ep_return[done].tolist():
-                self.pending.setdefault("train/episode_return", []).append(value)
-            for value in self.ep_length[done].tolist():
-                self.pending.setdefault("train/episode_length", []).append(float(value))
-            self.ep_return[done], self.ep_length[done] = 0.0, 0
-
     def _evaluate(self) -> dict[str, float]:
-        """``eval_episodes`` deterministic episodes in parallel, one per eval env (module docstring)."""
+        """``eval_episodes`` deterministic episodes in parallel, one per eval env (module docstring), and
+        ``scenario_episodes`` of each fixed scenario of the training world."""
         policy = lambda obs: self.agent.act(obs, deterministic=True)
-        return evaluate_episodes(self.eval_env, policy, self.cfg.seed + EVAL_SEED_OFFSET)
+        out = evaluate_episodes(self.eval_env, policy, self.cfg.seed + EVAL_SEED_OFFSET)
+        n = self.cfg.schedule.scenario_episodes
+        if n:
+            from cuprl.evaluate.episodes import SCENARIOS, evaluate
+
+            for name in SCENARIOS:
+                res = evaluate(
+                    policy,
+                    self.cfg.world,
+                    name,
+                    n,
+                    self.cfg.seed + EVAL_SEED_OFFSET,
+                    max_steps=self.cfg.max_episode_steps,
+                    batch_size=n,
+                    device=self.device,
+                    env_options=self.cfg.env_kwargs(evaluation=True),
+                )
+                out[f"eval/{name}_success"] = res.count("success") / n
+                out[f"eval/{name}_collision"] = res.count("collision") / n
+        return out
 
     # ------------------------------------------------------------------ logs and checkpoints
     def _record(self, metrics: Mapping[str, float]) -> None:
@@ -239,8 +283,7 @@ class _Run:
     def _log_row(self) -> None:
         now = time.perf_counter()
         row = {key: float(np.mean(v)) for key, v in self.pending.items() if v}
-        if "train/episode_return" in self.pending:
-            row["train/episodes"] = float(len(self.pending["train/episode_return"]))
+        row.update(self.episodes.flush())
         self.pending = {}
         self.elapsed_s = self.elapsed_at_start + (now - self.t_start)
         speed = (self.step - self.step_row) / max(now - self.t_row, 1e-9)
@@ -254,12 +297,33 @@ class _Run:
         if self.logger is not None:
             self.logger(self.step, {"steps_per_s": speed, **row})
 
+    def _score(self) -> tuple[float, float]:
+        """The last evaluation's rank for ``best.pt``: mean scenario success when logged, else the
+        training-episode success; then the return."""
+        last = self.last
+        scen = [
+            last[key] for key in last if key.endswith("_success") and key.startswith("eval/") and "-" in key
+        ]
+        success = float(np.mean(scen)) if scen else last.get("eval/success", 0.0)
+        return success, last.get("eval/return", -math.inf)
+
+    def _maybe_keep_best(self) -> None:
+        score = self._score()
+        if self.best_score == -math.inf or score > tuple(self.best_score):
+            self.best_score = score
+            write_checkpoint(self.out, self._state(), BEST_FILE)
+
     def _checkpoint(self) -> None:
-        state = {
+        write_checkpoint(self.out, self._state())
+
+    def _state(self) -> dict[str, Any]:
+        return {
             "format": CHECKPOINT_FORMAT,
             "config": config_dict(self.cfg),
             "step": self.step,
             "updates": self.updates,
+            "update_credit": self.update_credit,
+            "best_score": None if self.best_score == -math.inf else list(self.best_score),
             "csv_rows": self.csv_rows,
             "elapsed_s": self.elapsed_s,
             "agent": self.agent.state_dict(),
@@ -276,11 +340,13 @@ class _Run:
             "env_seed": self.env_seed,
             "last_metrics": self.last,
         }
-        write_checkpoint(self.out, state)
 
     def _restore(self, state: dict) -> None:
         self.agent.load_state_dict(state["agent"])
         self.step, self.updates = int(state["step"]), int(state["updates"])
+        self.update_credit = float(state.get("update_credit", 0.0))
+        best = state.get("best_score")
+        self.best_score = -math.inf if best is None else tuple(best)
         self.csv_rows, self.elapsed_s = int(state["csv_rows"]), float(state["elapsed_s"])
         rng = state["rng"]
         torch.set_rng_state(rng["torch"])
@@ -311,6 +377,74 @@ class _Run:
             self.tb.close()
         self.env.close()
         self.eval_env.close()
+
+
+class _EpisodeStats:
+    """Returns and lengths of the training episodes, summed on the device; read once per log row, so
+    the hot path makes no host sync."""
+
+    def __init__(self, k: int, device: torch.device) -> None:
+        self.ret = torch.zeros(k, dtype=torch.float64, device=device)
+        self.length = torch.zeros(k, dtype=torch.int64, device=device)
+        self.reset_rows = torch.zeros(k, dtype=torch.bool, device=device)
+        self.sums = torch.zeros(3, dtype=torch.float64, device=device)  # episodes, return, length
+
+    def track(self, reward: Tensor, terminated: Tensor, truncated: Tensor) -> None:
+        # Rows that ended last step were reset by this one (NEXT_STEP autoreset): not a transition.
+        live = ~self.reset_rows
+        self.ret += torch.where(live, reward.to(self.ret.dtype), 0.0)
+        self.length += live.long()
+        done = terminated | truncated
+        self.reset_rows = done
+        d = done.to(torch.float64)
+        self.sums += torch.stack([d.sum(), (self.ret * d).sum(), (self.length * d).sum()])
+        self.ret *= ~done
+        self.length *= ~done
+
+    def flush(self) -> dict[str, float]:
+        """``train/episode_return``, ``train/episode_length`` (means) and ``train/episodes`` of the
+        episodes that ended since the last flush (empty without any)."""
+        count, ret, length = self.sums.tolist()
+        self.sums.zero_()
+        if not count:
+            return {}
+        return {
+            "train/episode_return": ret / count,
+            "train/episode_length": length / count,
+            "train/episodes": count,
+        }
+
+
+class PhaseTimer:
+    """Wall time per named phase of the loop (``cuprl bench train``); ``PhaseTimer(None)`` is off.
+
+    Args:
+        device: sync this device at each phase boundary so asynchronous (CUDA) work is charged to its
+            phase; None: timing off, every section is a no-op.
+    """
+
+    def __init__(self, device: torch.device | None) -> None:
+        self.enabled = device is not None
+        self.device = device
+        self.seconds: dict[str, float] = {}
+        self._off = contextlib.nullcontext()
+
+    def __call__(self, name: str):
+        return self._section(name) if self.enabled else self._off
+
+    def _sync(self) -> None:
+        if self.device is not None and self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+
+    @contextlib.contextmanager
+    def _section(self, name: str):
+        self._sync()
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self._sync()
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
 
 @torch.no_grad()
