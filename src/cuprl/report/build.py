@@ -64,7 +64,8 @@ def build_report(run_dirs: Iterable[str | Path], out_dir: str | Path = DEFAULT_O
         png = figures.training_figure(groups, world, fig_dir / f"{_safe(name)}.png")
         lines += [f"![Training on {world}]({_rel(png, out)})", ""]
     lines += [
-        f"Trailing moving average over {figures.MA_WINDOW} logged values; `eval/return` is the mean return "
+        f"Top row against env steps, bottom row against wall-clock minutes of training. Returns: trailing "
+        f"moving average over {figures.MA_WINDOW} logged values; `eval/return` is the mean return "
         "of the periodic deterministic evaluation (SPEC §9: 10 episodes every 1000 steps), "
         "`train/episode_return` the return of the training episodes ended in a log interval. Line: mean "
         "over seeds; band: min–max over seeds (on the steps all seeds logged).",

@@ -29,8 +29,16 @@ MA_WINDOW = 10
 """Trailing moving-average window of the training curves, in logged values (paper: unstated; ours)."""
 TRAJECTORY_EPISODES = 10
 """Episodes drawn per trajectory panel (the paper draws all 1000; ours, so paths stay legible)."""
-CURVES = (("eval/return", "evaluation return"), ("train/episode_return", "training episode return"))
-"""Fig. 5's panels: metric column, axis label."""
+CURVES = (
+    ("eval/return", "evaluation return", MA_WINDOW),
+    ("eval/air-water_success", "air-water scenario success", 1),
+    ("eval/water-air_success", "water-air scenario success", 1),
+    ("train/episode_return", "training episode return", MA_WINDOW),
+)
+"""Fig. 5's panels (ours: with the fixed scenarios' success when logged): metric column, axis label,
+moving-average window in logged values."""
+X_AXES = (("step", "env steps", 1.0), ("time_s", "wall-clock minutes", 1 / 60))
+"""The curves' rows: against env steps and against wall-clock time (column, label, scale)."""
 DPI = 110
 START, GOAL, PATH = "#28aa3c", "#dc1e1e", "#2850dc"
 _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
@@ -80,36 +88,43 @@ def seed_band(curves: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarr
     return grid, stack.mean(0), stack.min(0), stack.max(0)
 
 
-def training_figure(groups: dict[str, list[Run]], world: str, path: Path, window: int = MA_WINDOW) -> Path:
-    """Fig. 5 for one training world: ``groups`` maps algo -> its runs (seeds). Returns ``path``."""
-    fig = _figure(11, 4.2)
-    axes = fig.subplots(1, len(CURVES))
-    for ax, (metric, label) in zip(axes, CURVES):
-        drawn = False
-        for algo in sorted(groups, key=algo_sort_key):
-            curves = []
-            for run in groups[algo]:
-                steps, values = run.curve(metric)
-                curves.append((steps, moving_average(values, window)))
-            grid, mean, lo, hi = seed_band(curves)
-            if not len(grid):
-                continue
-            n = sum(1 for s, _ in curves if len(s))
-            color = _color(algo)
-            style = {"marker": "o", "markersize": 3} if len(grid) < 3 else {}
-            ax.plot(grid, mean, color=color, label=f"{algo_name(algo)} ({n} seed{'s' * (n > 1)})", **style)
-            if n > 1:
-                ax.fill_between(grid, lo, hi, color=color, alpha=0.2, linewidth=0)
-            drawn = True
-        ax.set_xlabel("env steps")
-        ax.set_ylabel(f"{label}, moving average ({window})")
-        ax.grid(alpha=0.3)
-        if drawn:
-            ax.legend(fontsize=8)
-        else:
-            ax.text(0.5, 0.5, f"{metric} not logged", ha="center", va="center", transform=ax.transAxes)
+def training_figure(groups: dict[str, list[Run]], world: str, path: Path) -> Path:
+    """Fig. 5 for one training world: ``groups`` maps algo -> its runs (seeds); a row of :data:`CURVES`
+    against env steps, one against wall-clock minutes. Returns ``path``."""
+    fig = _figure(4.2 * len(CURVES), 7.6)
+    grid_axes = fig.subplots(len(X_AXES), len(CURVES), squeeze=False)
+    for row, (x, x_label, scale) in zip(grid_axes, X_AXES):
+        for ax, curve in zip(row, CURVES):
+            _training_panel(ax, groups, curve, x, x_label, scale)
     fig.suptitle(f"Training on {world}: mean over seeds, band = min–max over seeds")
     return _save(fig, path)
+
+
+def _training_panel(ax, groups, curve, x: str, x_label: str, scale: float) -> None:
+    metric, label, window = curve
+    drawn = False
+    for algo in sorted(groups, key=algo_sort_key):
+        curves = []
+        for run in groups[algo]:
+            steps, values = run.curve(metric, x)
+            curves.append((steps * scale, moving_average(values, window)))
+        grid, mean, lo, hi = seed_band(curves)
+        if not len(grid):
+            continue
+        n = sum(1 for s, _ in curves if len(s))
+        color = _color(algo)
+        style = {"marker": "o", "markersize": 3} if len(grid) < 3 else {}
+        ax.plot(grid, mean, color=color, label=f"{algo_name(algo)} ({n} seed{'s' * (n > 1)})", **style)
+        if n > 1:
+            ax.fill_between(grid, lo, hi, color=color, alpha=0.2, linewidth=0)
+        drawn = True
+    ax.set_xlabel(x_label)
+    ax.set_ylabel(label if window == 1 else f"{label}, moving average ({window})")
+    ax.grid(alpha=0.3)
+    if drawn:
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, f"{metric} not logged", ha="center", va="center", transform=ax.transAxes)
 
 
 # ---------------------------------------------------------------------- Figs. 6 and 9

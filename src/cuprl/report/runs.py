@@ -116,13 +116,14 @@ class Run:
         agent = self.config.get("agent")
         return agent.get("policy_input") if isinstance(agent, dict) else None
 
-    def curve(self, metric: str) -> tuple[np.ndarray, np.ndarray]:
-        """(steps, values) of the rows where ``metric`` was logged; two empty arrays if it never was."""
-        if metric not in self.metrics or "step" not in self.metrics:
+    def curve(self, metric: str, x: str = "step") -> tuple[np.ndarray, np.ndarray]:
+        """(x, values) of the rows where ``metric`` was logged, ``x`` a column (``step`` or ``time_s``);
+        two empty arrays if it never was."""
+        if metric not in self.metrics or x not in self.metrics:
             return np.zeros(0), np.zeros(0)
         values = self.metrics[metric]
-        keep = np.isfinite(values) & np.isfinite(self.metrics["step"])
-        return self.metrics["step"][keep], values[keep]
+        keep = np.isfinite(values) & np.isfinite(self.metrics[x])
+        return self.metrics[x][keep], values[keep]
 
 
 def world_label(world: str) -> str:
