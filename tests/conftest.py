@@ -25,22 +25,23 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
-TINY_CUPRL_STEPS = 3000
+CPU_CUPRL_STEPS = 12_000
 
 
 @pytest.fixture(scope="session")
-def tiny_cuprl_run(tmp_path_factory):
-    """A run directory: ``cuprl``, ``tiny`` preset, ``empty``, 3000 steps, seed 0, one torch thread (about
-    2-4 min on 2 cores). Trained once per session for the learning test and the ROS closed loop."""
+def cpu_cuprl_run(tmp_path_factory):
+    """A run directory: ``cuprl``, ``cpu`` preset, ``empty``, 12 000 steps (the demo's), seed 0, one torch
+    thread, evaluations (with the scenarios) every 4000 steps as the preset does (about 4-7 min on 2
+    cores). Trained once per session for the learning test and the ROS closed loop."""
     from cuprl.train import make_config, train
 
-    run = tmp_path_factory.mktemp("tiny_cuprl") / "run"
+    run = tmp_path_factory.mktemp("cpu_cuprl") / "run"
     cfg = make_config(
-        "tiny",
-        ["schedule.eval_every_steps=100000"],
+        "cpu",
+        [],
         algo="cuprl",
         world="empty",
-        steps=TINY_CUPRL_STEPS,
+        steps=CPU_CUPRL_STEPS,
         seed=0,
         device="cpu",
     )

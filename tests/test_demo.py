@@ -30,6 +30,8 @@ TINY = [
     "replay.capacity=200",
     "agent.batch_size=8",
     "agent.hidden_dim=16",
+    "schedule.num_envs=4",
+    "schedule.scenario_episodes=1",
 ]
 """A demo budget for tests: 16 px, 20-step episodes, tiny networks (seconds instead of minutes)."""
 FORMATS = {".png": "PNG", ".gif": "GIF"}
@@ -67,7 +69,7 @@ def test_demo_trains_evaluates_and_links_only_valid_images(tmp_path, capsys):
         pilot = json.loads((out / "baseline" / f"empty_{scenario}" / "summary.json").read_text())
         assert agent["algo"] == "cuprl" and pilot["algo"] == "scripted"
         assert agent["episodes"] == pilot["episodes"] == 2 and agent["max_steps"] == pilot["max_steps"] == 20
-        for who, s in (("CUPRL (tiny)", agent), ("scripted pilot", pilot)):
+        for who, s in (("CUPRL (cpu)", agent), ("scripted pilot", pilot)):
             row = f"| {who} | {scenario} | 2 | {s['success_pct']:.0f} | {s['collision_pct']:.0f} |"
             assert row in text
         assert manifest["agent"][scenario]["success_pct"] == agent["success_pct"]
@@ -89,7 +91,7 @@ def test_a_rerun_replaces_what_the_demo_wrote_and_nothing_else(tmp_path):
 def test_demo_refuses_an_out_dir_holding_a_run_it_did_not_write(tmp_path, capsys):
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "config.json").write_text("{}")
-    assert main(["demo", "--out", str(tmp_path), "--steps", "60"]) == 2
+    assert main(["demo", "--out", str(tmp_path), "--steps", "64"]) == 2
     assert "already holds run, which no cuprl demo wrote" in capsys.readouterr().err
     assert (tmp_path / "run" / "config.json").read_text() == "{}"
     assert not (tmp_path / demo.MANIFEST).exists()

@@ -1,59 +1,69 @@
-"""Learning on a tiny task (issue 4): state ``sac`` and ``cuprl`` (tiny) beat a random policy on ``empty``.
+"""Learning guards (issue 12 §6): the ``cpu`` recipe must keep reaching goals on ``empty``.
 
-Each agent trains with the ``tiny`` preset, then it and a uniform random policy fly the same 16 seeded
-episodes (training episodes: random start and goal, 200 steps). On these starts a random policy collides
-in about 60% of the episodes (return about -0.66); the trained agents must beat its mean return by a clear
-margin. Measured on the 2-core CPU: sac -0.25 to -0.32 after 6000 steps, cuprl -0.17 to +0.09 after
-3000 (seeds 0, 1); the margin asserted is 0.2. Tiny runs do not yet reach goals reliably (eval success 0).
+Each agent trains with the ``cpu`` preset on ``empty`` (seeded, one torch thread), evaluating itself
+(with the fixed scenarios) during training; its best checkpoint (``best.pt``) then flies :data:`EPISODES`
+deterministic episodes of each fixed scenario (``air-water``: start in air, goal under water, 9.6 m away;
+``water-air`` the reverse) with ``cuprl.evaluate``'s runner and start jitter. The *last* checkpoint is
+not what is tested: at these budgets a policy that reached every goal can collide in every episode a few
+thousand steps later (measured: sac seed 0 at 12 000 steps without evaluations, 0 of 6 per scenario, seed
+1 6 of 6). Measured on the project's 2-core CPU with other jobs running (docs/results.md):
+
+- state ``sac``, 12 000 steps (~1.5-2 min): 100 % in both scenarios at 6000-8000 steps (seed 0);
+- ``cuprl`` (RGB + pose), 12 000 steps (the demo's, ~5-7 min): 100 % in both at 12 000 (seed 0).
+
+The bounds asserted leave room for other seeds and machines: sac >= 80 %, cuprl >= 50 % per scenario.
 """
 
 from __future__ import annotations
 
-import gymnasium
 import pytest
-import torch
 
-import cuprl  # noqa: F401  (registers cuprl/HUAUVNav-v0)
-from cuprl.train import evaluate_episodes, load_agent, make_config, train
+from cuprl.evaluate.episodes import SCENARIOS, evaluate
+from cuprl.train import load_agent, make_config, train
 
 EPISODES = 16
-MARGIN = 0.2
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")  # as measured (results vary with threads)
 
 
-def _random_and_trained_returns(run_dir, cfg) -> tuple[float, float]:
-    _, agent, _ = load_agent(run_dir)
-    kwargs = cfg.env_kwargs(evaluation=True)  # cuprl: no depth in the observation
-    env = gymnasium.make_vec(
-        "cuprl/HUAUVNav-v0", num_envs=EPISODES, vectorization_mode="vector_entry_point", **kwargs
-    )
-    gen = torch.Generator().manual_seed(0)
-    random_policy = lambda obs: torch.rand(EPISODES, 3, generator=gen) * 2 - 1
-    trained_policy = lambda obs: agent.act(obs, deterministic=True)
-    random_return = evaluate_episodes(env, random_policy, seed=123)["eval/return"]
-    trained_return = evaluate_episodes(env, trained_policy, seed=123)["eval/return"]
-    env.close()
-    return random_return, trained_return
+def _scenario_success(run_dir) -> dict[str, float]:
+    cfg, agent, _ = load_agent(run_dir, which="best")  # the best training-time scenario evaluation
+    policy = lambda obs: agent.act(obs, deterministic=True)
+    rates = {}
+    for name in SCENARIOS:
+        res = evaluate(
+            policy,
+            cfg.world,
+            name,
+            EPISODES,
+            seed=1000,
+            max_steps=cfg.max_episode_steps,
+            batch_size=EPISODES,
+            env_options=cfg.env_kwargs(evaluation=True),  # cuprl: no depth in the observation
+        )
+        rates[name] = res.count("success") / EPISODES
+    return rates
 
 
-def test_tiny_sac_beats_random_policy_on_empty(tmp_path):
+def test_cpu_sac_reaches_the_goal_in_both_scenarios_of_empty(tmp_path):
     cfg = make_config(
-        "tiny",
-        ["schedule.eval_every_steps=100000"],
+        "cpu",
+        ["schedule.eval_every_steps=2000", "schedule.checkpoint_every_steps=12000"],
         algo="sac",
         world="empty",
-        steps=6000,
+        steps=12_000,
         seed=0,
         device="cpu",
     )
     train(cfg, tmp_path / "run", progress=False)
-    random_return, trained_return = _random_and_trained_returns(tmp_path / "run", cfg)
-    assert trained_return > random_return + MARGIN, (random_return, trained_return)
+    rates = _scenario_success(tmp_path / "run")
+    assert all(rate >= 0.8 for rate in rates.values()), rates
 
 
-def test_tiny_cuprl_beats_random_policy_on_empty(tiny_cuprl_run):
-    cfg, _, step = load_agent(tiny_cuprl_run)
-    assert (cfg.algo, cfg.world, step) == ("cuprl", "empty", 3000)
-    random_return, trained_return = _random_and_trained_returns(tiny_cuprl_run, cfg)
-    assert trained_return > random_return + MARGIN, (random_return, trained_return)
+def test_cpu_cuprl_reaches_the_goal_from_rgb_and_pose_on_empty(cpu_cuprl_run):
+    cfg, _, step = load_agent(cpu_cuprl_run)
+    assert (cfg.algo, cfg.world, step) == ("cuprl", "empty", 12_000)
+    assert load_agent(cpu_cuprl_run, which="best")[2] in (4000, 8000, 12_000)
+    assert not cfg.env_config(evaluation=True).camera.render_depth  # acts without depth
+    rates = _scenario_success(cpu_cuprl_run)
+    assert all(rate >= 0.5 for rate in rates.values()), rates

@@ -193,7 +193,7 @@ def test_pooled_distance_and_steps_equal_the_seed_oracle(runs):
 def test_run_without_evaluations_still_contributes_training_curves(runs, report):
     text = report.read_text()
     assert re.search(
-        r"\| `[^`]*curl_s0` \| CURL \(Classic\) \| pool4 \| 0 \| 2,000 \| 2,000 \| none \|", text
+        r"\| `[^`]*curl_s0` \| CURL \(Classic\) \| pool4 \| 0 \| 2,000 \| 2,000 \| no \| none \|", text
     )
     steps, values = load_run(runs[-1]).curve("train/episode_return")
     assert steps.tolist() == [250, 750, 1250, 1750] and np.isfinite(values).all()

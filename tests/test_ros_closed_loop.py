@@ -272,15 +272,15 @@ def test_closed_loop_commands_at_control_rate_within_limits_and_stops_safely(ros
 TRAINED_POLICY = os.environ.get("CUPRL_ROS_POLICY")  # an exported model to use instead of the session's
 
 
-def test_briefly_trained_policy_closes_the_distance_to_the_goal(ros, tmp_path, tiny_cuprl_run):
-    # tiny_cuprl_run (tests/conftest.py): cuprl, tiny preset, 3000 steps on empty, shared with
+def test_briefly_trained_policy_closes_the_distance_to_the_goal(ros, tmp_path, cpu_cuprl_run):
+    # cpu_cuprl_run (tests/conftest.py): cuprl, cpu preset, 12 000 steps on empty, shared with
     # tests/test_learning.py. Measured with it: 8.12 -> 6.49 m in 10 s.
     def model() -> Path:
         from cuprl.export import export_run
 
         if TRAINED_POLICY:
             return Path(TRAINED_POLICY)
-        return export_run(tiny_cuprl_run, "onnx", tmp_path / "policy.onnx")
+        return export_run(cpu_cuprl_run, "onnx", tmp_path / "policy.onnx")
 
     rec = run_closed_loop(ros, tmp_path, model, image_size=32, acting_s=10.0)
     acting = between(rec["odom"], rec["t_acting"], rec["t_freeze"])

@@ -40,29 +40,29 @@ def test_reward_is_plus_one_on_arrival_minus_one_on_collision_else_scaled_progre
 
 
 @pytest.mark.parametrize(
-    ("z", "progress", "extra"),
+    ("z", "progress", "expected"),
     [
-        (-0.10, 0.05, +0.01),  # in the band -0.23 < z < -0.05, making progress
-        (-0.10, -0.05, -0.01),  # in the band, moving away
-        (-0.10, 0.0, -0.01),  # in the band, no progress is not progress
-        (-0.22, 0.05, +0.01),
-        (-0.06, 0.05, +0.01),
-        (-0.23, 0.05, 0.0),  # band bounds are open
-        (-0.05, 0.05, 0.0),
-        (-0.50, 0.05, 0.0),  # between the band and the deep-water limit
-        (-0.80, 0.05, -0.1),  # deeper than -0.75
+        (-0.10, 0.05, 0.005 + 0.01),  # in the band -0.23 < z < -0.05, positive reward
+        (-0.10, -0.05, -0.005 - 0.01),  # in the band, negative reward
+        (-0.10, 0.0, 0.0),  # in the band, zero reward: nothing added (ref code)
+        (-0.22, 0.05, 0.015),
+        (-0.06, 0.05, 0.015),
+        (-0.23, 0.05, 0.005),  # band bounds are open
+        (-0.05, 0.05, 0.005),
+        (-0.50, 0.05, 0.005),  # between the band and the deep-water limit
+        (-0.80, 0.05, -0.1),  # deeper than -0.75: the reward is replaced (ref code), not added to
         (-0.80, -0.05, -0.1),
-        (1.50, 0.05, 0.0),  # in air
+        (1.50, 0.05, 0.005),  # in air
     ],
 )
-def test_ref_reward_adds_surface_band_and_deep_water_terms(z, progress, extra):
+def test_ref_reward_surface_band_and_deep_water_terms(z, progress, expected):
     prev = t([2.0])
     dist = prev - progress
     no = b([False])
     paper = task.reward(PAPER, prev, dist, no, no, t([z]))
     ref = task.reward(REF, prev, dist, no, no, t([z]))
     torch.testing.assert_close(paper, t([0.1 * progress]), rtol=0, atol=1e-6)
-    torch.testing.assert_close(ref - paper, t([extra]), rtol=0, atol=1e-6)
+    torch.testing.assert_close(ref, t([expected]), rtol=0, atol=1e-6)
 
 
 def test_ref_shaping_leaves_arrival_and_collision_rewards_exact():

@@ -172,3 +172,20 @@ def test_bench_train_reports_rates_and_phase_shares():
     assert set(r["shares"]) == {*PHASES, "other"}
     assert sum(r["shares"].values()) == pytest.approx(1.0, abs=0.05)
     assert r["shares"]["update"] > 0 and r["shares"]["env_step"] > 0
+
+
+@pytest.mark.parametrize("save_replay", [True, False])
+def test_resume_restores_the_saved_replay_or_records_the_refill(tmp_path, save_replay):
+    run = tmp_path / "run"
+    sets = [*TINY, f"schedule.save_replay={str(save_replay).lower()}"]
+    cfg = make_config("tiny", sets, algo="cuprl", world="empty", steps=40, seed=0, device="cpu")
+    train(cfg, run, progress=False)
+    assert (run / "replay.pt").is_file() == save_replay
+    saved = torch.load(run / "replay.pt", weights_only=False) if save_replay else None
+    train(None, run, resume=True, steps=60, progress=False)
+    resumes = json.loads((run / "config.json").read_text())["resumes"]
+    assert resumes[0]["step"] == 40
+    if save_replay:
+        assert resumes[0]["replay"] == "restored" and saved["step"] == 40
+    else:
+        assert resumes[0]["replay"] == "refilled with 20 random-action transitions"

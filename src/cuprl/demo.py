@@ -2,15 +2,16 @@
 
 What it writes under ``--out`` (default ``out/demo/``), in order::
 
-    run/                        ``cuprl train``: ``cuprl`` with the ``tiny`` preset on ``empty``
+    run/                        ``cuprl train``: ``cuprl`` with the ``cpu`` preset on ``empty``
     run/eval/empty_<scenario>/  ``cuprl evaluate`` in both scenarios, a GIF of episode 0 in ``videos/``
     baseline/empty_<scenario>/  the same evaluation of :class:`ScriptedPilot`, a hand-written baseline
     report/report.md            the demo's summary, GIFs, baseline and world views, then ``cuprl report``
     report/figures/             its PNGs and GIFs
     demo.json                   what the demo owns in ``--out`` (a rerun replaces it) and its numbers
 
-The ``tiny`` preset trains in minutes on a CPU (32 px images, small networks); a few thousand steps are
-far from the paper's ~800 000, and the report says what was measured, nothing more.
+The ``cpu`` preset learns in minutes on a CPU (32 px images, small networks, 16 envs, 3-step returns,
+one update per 4 env steps; see docs/results.md); 12 000 steps are far from the paper's ~800 000, and
+the report says what was measured, nothing more.
 
 :class:`ScriptedPilot` sees only what an agent sees: the pose vector ``[d_t, yaw error, pitch to goal,
 z]`` and the newest depth image. It turns towards the goal, climbs or dives towards the goal's height,
@@ -161,9 +162,10 @@ class PilotPolicy:
 # ---------------------------------------------------------------------- the demo
 WORLD = "empty"
 """The demo's training and test world: the arena alone, where a few thousand steps can show something."""
-DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 3000, 20
-"""3000 steps: 128 s of training on the project's 2-core CPU (one thread, another job running), 147 s
-for the whole demo (measured), so that set-up and demo fit in about 10 minutes on a fresh machine."""
+PRESET = "cpu"
+DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 12_000, 20
+"""12 000 steps: by then the ``cpu`` preset's ``cuprl`` reached the goal in every scenario episode of its
+training evaluations on ``empty`` (seeds and times in docs/results.md)."""
 OWNED, MANIFEST = ("run", "baseline", "report"), "demo.json"
 """The entries of ``--out`` the demo writes; a rerun replaces those its ``demo.json`` lists."""
 SCENARIOS = ("air-water", "water-air")
@@ -208,16 +210,21 @@ def run_demo(
     say = log or (lambda text: None)
     t0 = time.perf_counter()
     cfg = make_config(
-        "tiny", list(overrides), algo="cuprl", world=WORLD, steps=steps, seed=seed, device=device
+        PRESET, list(overrides), algo="cuprl", world=WORLD, steps=steps, seed=seed, device=device
     )
     out = _prepare_out(Path(out_dir))
     run_dir, report_dir = out / "run", out / "report"
 
-    say(f"[1/4] training cuprl (tiny preset, {cfg.image_size} px) on {WORLD} for {steps} steps ...")
+    say(f"[1/4] training cuprl ({PRESET} preset, {cfg.image_size} px) on {WORLD} for {steps} steps ...")
     trained = train(cfg, run_dir, progress=progress)
     say(f"trained {trained['step']} steps in {trained['time_s']:.0f} s")
-    say(f"[2/4] evaluating the trained agent: {episodes} episodes per scenario, a GIF of episode 0 ...")
-    evals = evaluate_run(run_dir, WORLD, episodes=episodes, device=device, seed=seed, video=1, log=say)
+    say(
+        f"[2/4] evaluating the trained agent's best checkpoint (best.pt): {episodes} episodes per scenario, "
+        "a GIF of episode 0 ..."
+    )
+    evals = evaluate_run(
+        run_dir, WORLD, episodes=episodes, device=device, seed=seed, video=1, log=say, checkpoint="best"
+    )
     agent = {ev.summary["scenario"]: ev.summary for ev in evals}
     say(f"[3/4] evaluating the scripted pilot on the same {episodes} episodes per scenario ...")
     baseline = {s: _evaluate_pilot(cfg, s, episodes, seed, out / "baseline", device, say) for s in SCENARIOS}
@@ -326,8 +333,11 @@ def _write_report(report_dir: Path, trained, agent, baseline, gifs, views, total
     lines = [
         "# cuprl demo",
         "",
-        f"`cuprl demo` trained `cuprl` with the `tiny` preset ({px} px RGB, small networks) on `{WORLD}` for "
-        f"{trained['step']:,} steps in {trained['time_s']:.0f} s on {first['device']}, then flew {n} "
+        f"`cuprl demo` trained `cuprl` with the `{PRESET}` preset ({px} px RGB, small networks) on "
+        f"`{WORLD}` for "
+        f"{trained['step']:,} steps in {trained['time_s']:.0f} s on {first['device']}; its best checkpoint "
+        f"(step {first['checkpoint_step']:,}, chosen by the scenario evaluations during training) "
+        f"then flew {n} "
         f"deterministic test episodes per scenario (timeout {timeout} steps); the whole demo took "
         f"{total_s:.0f} s.{last_eval} This is minutes of training, not the paper's ~800 000 steps: the "
         "numbers below are what this run measured.",
@@ -351,7 +361,7 @@ def _write_report(report_dir: Path, trained, agent, baseline, gifs, views, total
         "|---|---|---|---|---|---|---|",
     ]
     for scenario in agent:
-        for who, s in (("CUPRL (tiny)", agent[scenario]), ("scripted pilot", baseline[scenario])):
+        for who, s in ((f"CUPRL ({PRESET})", agent[scenario]), ("scripted pilot", baseline[scenario])):
             d = s["final_distance_m"]
             lines.append(
                 f"| {who} | {scenario} | {s['episodes']} | {s['success_pct']:.0f} | {s['collision_pct']:.0f} "
@@ -384,9 +394,10 @@ def _sentence(scenario: str, s: dict) -> str:
 
 
 # ---------------------------------------------------------------------- command line
-HELP = "train a tiny CUPRL agent, test it beside a scripted pilot, write a report with GIFs"
+HELP = "train a small CUPRL agent, test it beside a scripted pilot, write a report with GIFs"
 DESCRIPTION = (
-    f"The demo (about 10 minutes on a 2-core CPU): train cuprl with the tiny preset on {WORLD} for --steps, "
+    f"The demo (about 5-10 minutes on a 2-core CPU): train cuprl with the {PRESET} preset on {WORLD} for "
+    "--steps (a multiple of its 16 envs), "
     "evaluate it in both scenarios (--episodes each; a GIF of one episode per scenario, the camera beside "
     "a top view), evaluate the hand-written ScriptedPilot on the same episodes, and write "
     "OUT/report/report.md (summary, GIFs, the pilot beside the agent, world views, then `cuprl report`'s "

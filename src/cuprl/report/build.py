@@ -110,16 +110,18 @@ def _header(runs: Sequence[Run]) -> list[str]:
         "package's simulator and the runs below, so they are compared in kind (who succeeds, in which "
         "transition), not digit for digit.",
         "",
-        "| Run | Algorithm | Training world | Seed | Steps | Last logged step | Evaluations |",
-        "|---|---|---|---|---|---|---|",
+        "| Run | Algorithm | Training world | Seed | Steps | Last logged step | Resumed | Evaluations |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in runs:
         step = r.metrics.get("step", np.zeros(0))
         last = f"{int(np.nanmax(step)):,}" if len(step) and np.isfinite(step).any() else "—"
         evals = ", ".join(f"{e.world} {e.scenario}" for e in r.evals) or "none"
+        resumes = r.config.get("resumes") or []
+        resumed = "; ".join(f"at {e.get('step', 0):,}: replay {e.get('replay', '?')}" for e in resumes)
         lines.append(
             f"| `{r.path}` | {algo_name(r.algo)} | {r.train_world} | {r.seed} | {r.steps:,} | {last} "
-            f"| {evals} |"
+            f"| {resumed or 'no'} | {evals} |"
         )
     return lines + [""]
 

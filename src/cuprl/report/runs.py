@@ -7,7 +7,8 @@ A **run directory**, written by ``cuprl train --out RUN``:
 - ``config.json``: the run's configuration tree (``cuprl.train.RunConfig``, ``"format": 2``) as a JSON
   object. Read: ``algo`` (``cuprl``, ``depth-cuprl``, ``curl-depth``, ``curl``, ``sac-cnn-prio``, ``sac``),
   ``env.world`` (the training world: a shipped name such as ``pool4`` / ``maze``, or a world file, named
-  here by its stem), ``schedule.steps``, ``seed``, ``env.camera.width_px``. The flat format 1 of the first
+  here by its stem), ``schedule.steps``, ``seed``, ``env.camera.width_px`` and ``resumes`` (each resume's
+  step and whether the replay was restored or refilled). The flat format 1 of the first
   runs (``world``, ``steps``, ``image_size`` and ``agent`` at the top, no ``format``) is read too.
 - ``metrics.csv``: header ``step,time_s,steps_per_s`` then metric columns (``train/episode_return``,
   ``train/episode_length``, ``train/episodes``, ``train/critic_loss``, ..., ``eval/return``,
@@ -195,6 +196,7 @@ def _flat_view(tree: dict[str, Any]) -> dict[str, Any]:
         "seed": tree.get("seed", 0),
         "image_size": get("env", "camera", "width_px"),
         "agent": tree.get("agent"),
+        "resumes": tree.get("resumes", []),
     }
 
 

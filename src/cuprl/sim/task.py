@@ -37,7 +37,8 @@ class TaskConfig:
             "air-water" or "water-air" for the world's fixed evaluation scenario (episode ends on arrival).
         pose: "paper" -> [d_t, yaw error, pitch to goal, z] (paper); "ref9" -> the ref code's 9 values
             [yaw error, pitch, d_t, x, y, z, gx, gy, gz].
-        reward: "paper" (eq. 3) or "ref" (adds the ref code's surface-band and deep-water terms).
+        reward: "paper" (eq. 3) or "ref" (the ref code's surface-band bonus and deep-water reward, see
+            :func:`reward`).
         arrive_radius_m: goal reached when d_t < this (paper: 0.4).
         collision_radius_m: collision when the center is closer than this to an obstacle or wall
             (paper: 0.62).
@@ -149,9 +150,9 @@ def reward(
 ) -> Tensor:
     """Paper eq. 3: +r_arrive on arrival, r_collide on collision, else c_navigating * (d_{t-1} - d_t).
 
-    With ``cfg.reward == "ref"`` the ref code's shaping is added to navigating steps: +-0.01 in the band
-    -0.23 < z < -0.05 just below the surface (+ when the step made progress, - otherwise; the sign
-    rule is ours, the ref code's is not recoverable), and -0.1 when deeper than z = -0.75.
+    With ``cfg.reward == "ref"`` the ref code's shaping applies to navigating steps (issue 12 §7): in the
+    band -0.23 < z < -0.05 just below the surface, +0.01 when the step's reward is positive, -0.01 when it
+    is negative, nothing at zero; deeper than z = -0.75 the reward is *replaced* by -0.1.
 
     Args: all (N,); z in m. Returns (N,) float32.
     """
@@ -165,8 +166,8 @@ def reward(
         # Shaping applies to the navigating branch only; arrival and collision keep their exact values.
         navigating = ~arrived & ~crashed
         band = navigating & (z > -0.23) & (z < -0.05)
-        r = r + torch.where(band, torch.where(progress > 0, 0.01, -0.01), 0.0)
-        r = r + torch.where(navigating & (z < -0.75), -0.1, 0.0)
+        r = r + torch.where(band, 0.01 * torch.sign(r), 0.0)
+        r = torch.where(navigating & (z < -0.75), torch.full_like(r, -0.1), r)
     return r
 
 

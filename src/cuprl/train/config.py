@@ -80,6 +80,10 @@ class Schedule:
         log_every_steps: env steps between CSV / TensorBoard rows *(ours: 250)*.
         checkpoint_every_steps: env steps between checkpoints *(ours: 10 000)*; one is also written at
             the end, and ``best.pt`` whenever an evaluation beats the best one so far.
+        save_replay: with each checkpoint, also save the replay (frames, priorities, cursor) as
+            ``replay.pt`` when the disk has room for it, so that ``--resume`` continues the same
+            experiment (issue 12 §7); else a resume refills the replay with random actions, and
+            ``config.json``'s ``resumes`` says which happened.
     """
 
     steps: int = 800_000
@@ -92,8 +96,11 @@ class Schedule:
     scenario_episodes: int = 0
     log_every_steps: int = 250
     checkpoint_every_steps: int = 10_000
+    save_replay: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.save_replay, bool):
+            raise ConfigError(f"schedule.save_replay={self.save_replay!r} must be true or false")
         positive = ("steps", "num_envs", "eval_every_steps", "eval_episodes", "log_every_steps")
         positive += ("checkpoint_every_steps",)
         for name in (*positive, "random_steps", "update_after_steps", "scenario_episodes"):
@@ -280,7 +287,17 @@ def _derive(algo: str, env: Any, agent: Mapping[str, Any], replay: Mapping[str, 
 
 # ---------------------------------------------------------------------- building from plain data
 PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {},
+    "paper": {
+        "agent": {
+            # Issue 12 §7, as the ref code (and CURL): a' ~ π(·|s') from the online encoder's features
+            # (one more encoder forward per update than our default, "target").
+            "next_action_features": "online",
+            # The ref code scales its twin-critic MSE by 0.5 and steps the contrastive loss with it at
+            # weight 1; ours sums both MSEs in one step, so the contrastive loss weighs 2 for the same
+            # relative weight.
+            "contrastive_weight": 2.0,
+        }
+    },
     "tiny": {
         "env": {"camera": {"width_px": 32, "height_px": 32}, "max_episode_steps": 200},
         "replay": {"capacity": 5000},
@@ -309,31 +326,26 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 PRESETS["cpu"] = {
-    # Settings with which the agents learn within ~30 min on a 2-core CPU (SPEC §9, issue 12); each
-    # deviation from ``paper`` and its measured effect: docs/results.md.
+    # Settings with which the agents learn within minutes on a 2-core CPU (SPEC §9, issue 12); each
+    # deviation from ``paper``, its reason and its measured effect: docs/results.md.
     "env": {
         "camera": {"width_px": 32, "height_px": 32},
-        "max_episode_steps": 400,
-        "task": {"progress_scale": 1.0},
+        "max_episode_steps": 400,  # pool4's scenarios need >= 160 steps plus two detours
+        "task": {"progress_scale": 1.0},  # eq. 3's c_navigating x 10: above the critics' TD noise
     },
-    "replay": {"capacity": 50_000},
+    "replay": {"capacity": 50_000, "n_step": 3},
     "schedule": {
         "num_envs": 16,
-        "update_ratio": 0.125,
+        "update_ratio": 0.25,
         "random_steps": 1600,
         "update_after_steps": 1600,
-        "eval_every_steps": 8000,
+        "eval_every_steps": 4000,
         "eval_episodes": 8,
         "scenario_episodes": 4,
         "log_every_steps": 800,
-        "checkpoint_every_steps": 16_000,
+        "checkpoint_every_steps": 4000,
     },
-    "agent": {
-        **PRESETS["tiny"]["agent"],
-        "batch_size": 128,
-        "hidden_dim": 256,
-        "range_max_m": 2.0,
-    },
+    "agent": {**PRESETS["tiny"]["agent"], "range_max_m": 2.0},
 }
 
 """Partial trees. ``paper``: the SPEC defaults (kinematic dynamics, 100 px). ``tiny``: small images and
@@ -443,6 +455,7 @@ def config_from_dict(data: Mapping[str, Any], where: str = "config") -> RunConfi
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: expected a table of keys, got {type(data).__name__}")
     data = dict(data)
+    data.pop("resumes", None)  # the run's history (rundir.record_resume), not a setting
     fmt = data.pop("format", None)
     if fmt is None and ("steps" in data or "world" in data):
         data = _from_format_1(data)

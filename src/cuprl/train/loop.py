@@ -22,12 +22,15 @@ broken by ``eval/return``) the agent is also saved as ``best.pt``.
 
 Resume: the checkpoint keeps the agent (networks, optimizers, generator), the step and update counts,
 the torch / numpy / python RNG states, the random-action generator, the env reset seed and the number
-of CSV rows written. It does **not** keep the replay buffer or the envs' physical state: on resume the
-training env is reset with a new seed derived from the step, and the buffer is refilled with
-``update_after_steps`` uniform random-action transitions that are **not** counted as training steps
-(no updates, logs or step-count increments happen during the refill). CSV rows written after the
-checkpoint are dropped, so a resumed run's ``metrics.csv`` has each logged step exactly once. A resumed
-run therefore does not reproduce the uninterrupted one bit for bit.
+of CSV rows written; ``replay.pt`` beside it keeps the replay buffer (frames, priorities, ring cursor)
+when ``schedule.save_replay`` is on and the disk has room. The envs' physical state is not kept: on
+resume the training env is reset with a new seed derived from the step (every env starts a new
+episode). Without a ``replay.pt`` of the checkpoint's step the buffer is refilled with
+``update_after_steps`` uniform random-action transitions that are **not** counted as training steps (no
+updates, logs or step-count increments happen during the refill). ``config.json``'s ``resumes`` list
+records each resume and which of the two happened. CSV rows written after the checkpoint are dropped,
+so a resumed run's ``metrics.csv`` has each logged step exactly once. A resumed run does not reproduce
+the uninterrupted one bit for bit.
 """
 
 from __future__ import annotations
@@ -53,7 +56,9 @@ from cuprl.train.rundir import (
     CHECKPOINT_FILE,
     CHECKPOINT_FORMAT,
     METRICS_FILE,
+    REPLAY_FILE,
     open_run,
+    record_resume,
     write_checkpoint,
 )
 
@@ -199,17 +204,38 @@ class _Run:
                     self.bar.update(self.step, self.last)
 
     def _start(self):
-        """Reset the training env and store the reset; on resume, refill the replay (not counted)."""
+        """Reset the training env and store the reset. On resume, restore the saved replay, or refill it
+        with random-action transitions (not counted) when there is none of this step."""
+        restored = self.step > 0 and self._restore_replay()
         obs, _ = self.env.reset_tensor(seed=self.env_seed)
         self.replay.add(obs)
         if self.step == 0:
             return obs
-        s = self.cfg.schedule
-        for _ in range(math.ceil(s.update_after_steps / s.num_envs)):
-            action = self._random_action()
-            obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
-            self.replay.add(obs, action, reward, terminated, truncated)
+        s, refill = self.cfg.schedule, 0
+        if not restored:
+            for _ in range(math.ceil(s.update_after_steps / s.num_envs)):
+                action = self._random_action()
+                obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
+                self.replay.add(obs, action, reward, terminated, truncated)
+                refill += s.num_envs
+        replay = "restored" if restored else f"refilled with {refill} random-action transitions"
+        record_resume(self.out, {"step": self.step, "replay": replay})
         return obs
+
+    def _restore_replay(self) -> bool:
+        path = self.out / REPLAY_FILE
+        if not path.is_file():
+            return False
+        try:
+            saved = torch.load(path, map_location=self.device, weights_only=False)
+            if int(saved["step"]) != self.step:  # from another checkpoint than the one resumed
+                return False
+            # A new --steps changes only β's annealing horizon (derived from the schedule).
+            saved["replay"]["config"]["beta_steps"] = self.cfg.replay.beta_steps
+            self.replay.load_state_dict(saved["replay"])
+        except (OSError, RuntimeError, KeyError, ValueError, EOFError, CuprlError):
+            return False
+        return True
 
     def _act(self, obs) -> torch.Tensor:
         if self.step < self.cfg.schedule.random_steps:
@@ -315,6 +341,18 @@ class _Run:
 
     def _checkpoint(self) -> None:
         write_checkpoint(self.out, self._state())
+        if self.cfg.schedule.save_replay:
+            self._save_replay()
+
+    def _save_replay(self) -> None:
+        """``replay.pt`` beside the checkpoint, when the disk keeps twice its size free afterwards."""
+        import shutil
+
+        need = self.replay.bytes_per_transition * self.replay.capacity_per_env * self.replay.num_envs
+        if shutil.disk_usage(self.out).free < 3 * need:
+            (self.out / REPLAY_FILE).unlink(missing_ok=True)  # a stale one would not match anyway
+            return
+        write_checkpoint(self.out, {"step": self.step, "replay": self.replay.state_dict()}, REPLAY_FILE)
 
     def _state(self) -> dict[str, Any]:
         return {

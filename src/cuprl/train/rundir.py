@@ -7,6 +7,7 @@ A run directory holds::
     checkpoint.pt    written atomically (temp file + ``os.replace``) every ``checkpoint_every_steps``
                      and at the end of the run (the "last" checkpoint, which ``--resume`` continues)
     best.pt          the agent at the best evaluation so far (same contents; ``load_agent(which="best")``)
+    replay.pt        the replay buffer at the last checkpoint (``schedule.save_replay``, when it fits)
     tb/              TensorBoard events
 """
 
@@ -25,7 +26,7 @@ from cuprl.files import atomic_path, write_atomic
 from cuprl.train.config import RunConfig, config_dict, config_from_dict, differences, with_steps
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.pt"
-BEST_FILE = "best.pt"
+BEST_FILE, REPLAY_FILE = "best.pt", "replay.pt"
 CHECKPOINTS = {"last": CHECKPOINT_FILE, "best": BEST_FILE}
 """``load_agent(which=...)`` / ``cuprl evaluate --checkpoint``: the run's last or best-evaluated agent."""
 CHECKPOINT_FORMAT = 1
@@ -69,7 +70,27 @@ def open_run(cfg: RunConfig | None, out: Path, resume: bool, steps: int | None):
 
 
 def _write_config(path: Path, cfg: RunConfig) -> None:
-    write_atomic(path, json.dumps(config_dict(cfg), indent=2) + "\n")
+    """``config.json``: the tree, and the ``resumes`` history already recorded there."""
+    data = config_dict(cfg)
+    history = _read_resumes(path)
+    if history:
+        data["resumes"] = history
+    write_atomic(path, json.dumps(data, indent=2) + "\n")
+
+
+def _read_resumes(path: Path) -> list[dict[str, Any]]:
+    try:
+        return list(json.loads(path.read_text()).get("resumes", []))
+    except (OSError, ValueError, AttributeError):
+        return []
+
+
+def record_resume(run_dir: Path, entry: dict[str, Any]) -> None:
+    """Append ``entry`` (step, how the replay was restored) to ``config.json``'s ``resumes`` list."""
+    path = Path(run_dir) / CONFIG_FILE
+    data = json.loads(path.read_text())
+    data["resumes"] = [*data.get("resumes", []), entry]
+    write_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
 def write_checkpoint(run_dir: Path, state: dict[str, Any], name: str = CHECKPOINT_FILE) -> Path:
