@@ -38,7 +38,7 @@ def cpu_cuprl_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("cpu_cuprl") / "run"
     cfg = make_config(
         "cpu",
-        [],
+        ["schedule.eval_every_steps=4000", "schedule.checkpoint_every_steps=4000"],  # the demo's
         algo="cuprl",
         world="empty",
         steps=CPU_CUPRL_STEPS,

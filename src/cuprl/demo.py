@@ -166,6 +166,9 @@ PRESET = "cpu"
 DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 12_000, 20
 """12 000 steps: by then the ``cpu`` preset's ``cuprl`` reached the goal in every scenario episode of its
 training evaluations on ``empty`` (seeds and times in docs/results.md)."""
+DEMO_SETS = ("schedule.eval_every_steps=4000", "schedule.checkpoint_every_steps=4000")
+"""Three evaluations in 12 000 steps, so that ``best.pt`` has a choice (the cpu preset evaluates every
+8000)."""
 OWNED, MANIFEST = ("run", "baseline", "report"), "demo.json"
 """The entries of ``--out`` the demo writes; a rerun replaces those its ``demo.json`` lists."""
 SCENARIOS = ("air-water", "water-air")
@@ -210,7 +213,7 @@ def run_demo(
     say = log or (lambda text: None)
     t0 = time.perf_counter()
     cfg = make_config(
-        PRESET, list(overrides), algo="cuprl", world=WORLD, steps=steps, seed=seed, device=device
+        PRESET, [*DEMO_SETS, *overrides], algo="cuprl", world=WORLD, steps=steps, seed=seed, device=device
     )
     out = _prepare_out(Path(out_dir))
     run_dir, report_dir = out / "run", out / "report"

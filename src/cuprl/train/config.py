@@ -339,11 +339,13 @@ PRESETS["cpu"] = {
         "update_ratio": 0.25,
         "random_steps": 1600,
         "update_after_steps": 1600,
-        "eval_every_steps": 4000,
+        # An evaluation (8 + 2 x 4 episodes of up to 400 steps) costs as much as ~4000 training steps on
+        # the 2-core CPU (cuprl bench train: 56 % of the wall time at one per 4000 steps).
+        "eval_every_steps": 8000,
         "eval_episodes": 8,
         "scenario_episodes": 4,
         "log_every_steps": 800,
-        "checkpoint_every_steps": 4000,
+        "checkpoint_every_steps": 8000,
     },
     "agent": {**PRESETS["tiny"]["agent"], "range_max_m": 2.0},
 }
