@@ -66,7 +66,9 @@ def build_report(run_dirs: Iterable[str | Path], out_dir: str | Path = DEFAULT_O
     lines += [
         f"Top row against env steps, bottom row against wall-clock minutes of training. Returns: trailing "
         f"moving average over {figures.MA_WINDOW} logged values; `eval/return` is the mean return "
-        "of the periodic deterministic evaluation (SPEC §9: 10 episodes every 1000 steps), "
+        "of the periodic deterministic evaluation (the run's schedule.eval_every_steps and eval_episodes; "
+        "paper: 10 episodes every 1000 steps), scenario success that of schedule.scenario_episodes per "
+        "fixed scenario of the training world, "
         "`train/episode_return` the return of the training episodes ended in a log interval. Line: mean "
         "over seeds; band: min–max over seeds (on the steps all seeds logged).",
         "",
