@@ -310,9 +310,10 @@ class Agent:
             )
             _, next_action, next_log_pi, _ = self.actor(h_act, next_pose, generator=self.generator)
             tq1, tq2 = self.critic_target.q(self.critic_target.encoder.head(h_next), next_pose, next_action)
-            gamma = batch.discount if getattr(batch, "discount", None) is not None else cfg.discount
-            if isinstance(gamma, Tensor):  # n-step returns: γ^m per transition
-                gamma = gamma.to(self.device, torch.float32).reshape(-1, 1)
+            discount = getattr(batch, "discount", None)  # n-step returns: γ^m per transition
+            gamma = (
+                cfg.discount if discount is None else discount.to(self.device, torch.float32).reshape(-1, 1)
+            )
             target_q = reward + not_done * gamma * (torch.min(tq1, tq2) - self.alpha * next_log_pi)
 
         # 3. online encoder once: critic loss + contrastive loss, one backward, one encoder step

@@ -78,11 +78,6 @@ def command_bounds() -> tuple[list[float], list[float]]:
     return ends[0].tolist(), ends[1].tolist()
 
 
-def run_sim_config(cfg: Any):
-    """The :class:`~cuprl.sim.simulator.SimConfig` of a run's training env (as ``cuprl.train`` builds it)."""
-    return cfg.env_config()
-
-
 def policy_metadata(cfg: Any, pose_dim: int, step: int, fmt: str) -> dict[str, Any]:
     """The JSON-able contract of an exported policy.
 
@@ -96,7 +91,7 @@ def policy_metadata(cfg: Any, pose_dim: int, step: int, fmt: str) -> dict[str, A
     """
     import cuprl
 
-    a, sim = cfg.agent, run_sim_config(cfg)
+    a, sim = cfg.agent, cfg.env_config()  # the training env's settings
     pose_mode, k, size, cam = sim.task.pose, a.frame_stack, cfg.image_size, sim.camera
     if len(POSE_COMPONENTS[pose_mode]) != pose_dim:
         raise ExportError(

@@ -10,6 +10,7 @@ from cuprl.argtypes import count, positive_int
 from cuprl.evaluate.episodes import DEFAULT_BATCH, SCENARIOS
 from cuprl.evaluate.run import DEFAULT_EPISODES
 from cuprl.evaluate.video import VIDEO_FORMATS
+from cuprl.train.rundir import CHECKPOINTS
 
 HELP = "evaluate a trained run's checkpoint in a world's fixed scenarios (summary, CSV, trajectories)"
 BENCH_HELP = "seconds for evaluation episodes of an untrained agent (paper or tiny preset)"
@@ -84,7 +85,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--checkpoint",
-        choices=("last", "best"),
+        choices=tuple(CHECKPOINTS),
         default="last",
         help="the run's last checkpoint (default) or best.pt, its best evaluation during training",
     )

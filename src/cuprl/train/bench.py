@@ -46,7 +46,7 @@ def bench_train(
     """
     from cuprl.bench import cpu_snapshot, machine_info, other_load_cores
     from cuprl.envs.huauv_nav import resolve_device
-    from cuprl.train.config import make_config
+    from cuprl.train.config import make_config, with_steps
     from cuprl.train.loop import PhaseTimer, train
 
     if not seconds > 0:
@@ -54,10 +54,7 @@ def bench_train(
     dev = resolve_device(device)
     # The run ends by the clock; steps only has to be large enough never to end it first.
     cfg = make_config(preset, list(sets), algo=algo, world=world, seed=seed, device=str(dev))
-    big = cfg.schedule.num_envs * 10**8
-    cfg = make_config(
-        preset, [*sets, f"schedule.steps={big}"], algo=algo, world=world, seed=seed, device=str(dev)
-    )
+    cfg = with_steps(cfg, cfg.schedule.num_envs * 10**8)
     timer = PhaseTimer(dev)
     mark: dict[str, Any] = {}
 

@@ -390,7 +390,8 @@ def _node_types():
     def hints(cls) -> dict[str, Any]:
         if cls is RunConfig:
             return {**{f.name: None for f in dataclasses.fields(RunConfig)}, **top}
-        return {f.name: typing.get_type_hints(cls).get(f.name) for f in dataclasses.fields(cls)}
+        types = typing.get_type_hints(cls)
+        return {f.name: types.get(f.name) for f in dataclasses.fields(cls)}
 
     return hints
 

@@ -156,7 +156,8 @@ class _Run:
         self.action_gen = torch.Generator(device=self.device)
         self.action_gen.manual_seed(cfg.seed + 2)
         self.step, self.updates, self.csv_rows, self.elapsed_s = 0, 0, 0, 0.0
-        self.update_credit, self.best_score = 0.0, -math.inf
+        self.update_credit = 0.0
+        self.best_score: tuple[float, float] | None = None  # best.pt's rank (_score), None before any
         self.env_seed = cfg.seed
         if state is None:
             random.seed(cfg.seed)
@@ -326,16 +327,16 @@ class _Run:
     def _score(self) -> tuple[float, float]:
         """The last evaluation's rank for ``best.pt``: mean scenario success when logged, else the
         training-episode success; then the return."""
+        from cuprl.evaluate.episodes import SCENARIOS
+
         last = self.last
-        scen = [
-            last[key] for key in last if key.endswith("_success") and key.startswith("eval/") and "-" in key
-        ]
+        scen = [last[f"eval/{name}_success"] for name in SCENARIOS if f"eval/{name}_success" in last]
         success = float(np.mean(scen)) if scen else last.get("eval/success", 0.0)
         return success, last.get("eval/return", -math.inf)
 
     def _maybe_keep_best(self) -> None:
         score = self._score()
-        if self.best_score == -math.inf or score > tuple(self.best_score):
+        if self.best_score is None or score > self.best_score:
             self.best_score = score
             write_checkpoint(self.out, self._state(), BEST_FILE)
 
@@ -361,7 +362,7 @@ class _Run:
             "step": self.step,
             "updates": self.updates,
             "update_credit": self.update_credit,
-            "best_score": None if self.best_score == -math.inf else list(self.best_score),
+            "best_score": None if self.best_score is None else list(self.best_score),
             "csv_rows": self.csv_rows,
             "elapsed_s": self.elapsed_s,
             "agent": self.agent.state_dict(),
@@ -384,7 +385,7 @@ class _Run:
         self.step, self.updates = int(state["step"]), int(state["updates"])
         self.update_credit = float(state.get("update_credit", 0.0))
         best = state.get("best_score")
-        self.best_score = -math.inf if best is None else tuple(best)
+        self.best_score = None if best is None else tuple(best)
         self.csv_rows, self.elapsed_s = int(state["csv_rows"]), float(state["elapsed_s"])
         rng = state["rng"]
         torch.set_rng_state(rng["torch"])
@@ -470,18 +471,16 @@ class PhaseTimer:
     def __call__(self, name: str):
         return self._section(name) if self.enabled else self._off
 
-    def _sync(self) -> None:
-        if self.device is not None and self.device.type == "cuda":
-            torch.cuda.synchronize(self.device)
-
     @contextlib.contextmanager
     def _section(self, name: str):
-        self._sync()
+        from cuprl.bench import sync_device
+
+        sync_device(self.device)
         t0 = time.perf_counter()
         try:
             yield
         finally:
-            self._sync()
+            sync_device(self.device)
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
 
