@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import subprocess
+import sys
 import textwrap
 from functools import cache
 from pathlib import Path
@@ -12,21 +15,26 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cuprl.errors import WorldFileError
+from cuprl.sim.task import TaskConfig
 from cuprl.sim.world import (
     DEFAULT_MATERIALS,
+    MAX_FILE_BYTES,
+    MAX_OBSTACLES,
     SCENARIOS,
     Box,
     Cylinder,
     Material,
+    Sphere,
     World,
     list_worlds,
     load_world,
     rpy_to_matrix,
 )
+from cuprl.sim.world_checks import VehicleLimits, check_world
 
 SHIPPED = ["empty", "maze", "maze-test", "pool4", "pool4-test"]
 TEST_WORLDS = ["pool4-test", "maze-test"]
@@ -52,13 +60,16 @@ def _sdf(world: World, points: np.ndarray) -> np.ndarray:
 
 @cache
 def _free_grid(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return _free_grid_of(load_world(name))
+
+
+def _free_grid_of(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes of a GRID_M lattice whose every 6-neighbour edge is collision-free.
 
     The sdf is 1-Lipschitz, so a node at least COLLISION_RADIUS_M + GRID_M/2 from every surface (and
     GRID_M/2 inside the z limits) guarantees that the half-edges around it are collision-free too: a
     lattice path through free nodes is a collision-free path in the continuum.
     """
-    world = load_world(name)
     half = world.arena.half_width_m
     xs = np.arange(-half, half + 1e-9, GRID_M)
     zs = np.arange(Z_MIN_M + GRID_M / 2, Z_MAX_M - GRID_M / 2 + 1e-9, GRID_M)
@@ -67,9 +78,9 @@ def _free_grid(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return free, xs, zs
 
 
-def _path_exists(name: str, start, goal) -> bool:
+def _path_exists(world: str | World, start, goal) -> bool:
     """6-connected flood fill over the free lattice between the nodes nearest ``start`` and ``goal``."""
-    free, xs, zs = _free_grid(name)
+    free, xs, zs = _free_grid(world) if isinstance(world, str) else _free_grid_of(world)
 
     def node(p):
         return (
@@ -175,12 +186,12 @@ def test_a_collision_free_path_joins_start_and_goal(name, scenario):
 
 def test_path_check_finds_no_path_through_a_sealing_wall(tmp_path):
     # Oracle for the flood fill: a wall across the whole arena, floor to z = 5, separates start and goal.
-    wall = '[[obstacles]]\ntype = "box"\ncenter = [0.0, 0.0, 1.85]\nhalf_extents = [0.1, 5.0, 3.15]\n'
-    path = _write(tmp_path, _BASE + wall)
-    sc = load_world(path).scenario("air-water")
-    assert not _path_exists(str(path), sc.start, sc.goal)
-    open_path = _write(tmp_path, _BASE, "open.toml")
-    assert _path_exists(str(open_path), sc.start, sc.goal)
+    # The loader refuses such a world (test_world_fuzz.py), so the wall is added after loading.
+    open_world = load_world(_write(tmp_path, _BASE))
+    sealed = dataclasses.replace(open_world, obstacles=(Box((0.0, 0.0, 1.85), (0.1, 5.0, 3.15)),))
+    sc = open_world.scenario("air-water")
+    assert not _path_exists(sealed, sc.start, sc.goal)
+    assert _path_exists(open_world, sc.start, sc.goal)
 
 
 # ---------------------------------------------------------------------------------------- the loader
@@ -252,6 +263,31 @@ def test_a_small_toml_world_loads(tmp_path):
         (_BASE.replace("[-2.5, 2.5, -0.5]", "[-5.5, 2.5, -0.5]"), "scenarios.air-water.goal", "outside"),
         (_BASE + "[arena]\nhalf_width = 4.0\n", "arena.half_width", "Did you mean 'half_width_m'"),
         (_BASE + "[arena]\nwall_material = 'brick'\n", "arena.wall_material", "undefined material"),
+        # issue 14: wrong types and sizes never reach Python unchecked
+        (_BASE + _CYLINDER.replace('"cylinder"', '["cylinder"]'), "obstacles[0].type", "got list"),
+        (
+            _BASE + _CYLINDER.replace("radius = 0.6", "radius = " + "9" * 400),
+            "obstacles[0].radius",
+            "float32",
+        ),
+        (_BASE + _CYLINDER.replace("1.85]", "1e39]"), "obstacles[0].center[2]", "finite in float32"),
+        (_BASE + _CYLINDER.replace("radius = 0.6", "radius = true"), "obstacles[0].radius", "got bool True"),
+        (
+            _BASE + _CYLINDER.replace("0.0, 0.0, 1.85", "0.0, false, 1.85"),
+            "obstacles[0].center[1]",
+            "got bool",
+        ),
+        (
+            _BASE + _CYLINDER.replace("radius = 0.6", "radius = 1e-30"),
+            "obstacles[0].radius",
+            "at least 1e-06 m",
+        ),
+        (_BASE + "[arena]\nhalf_width_m = 3.5e38\n", "arena.half_width_m", "finite in float32"),
+        (  # a key with a newline stays on the message's one line
+            _BASE.replace("[materials.m]", '[materials."m\\nx"]').replace("0.2, 0.4", "0.2, 1.4"),
+            "materials.'m\\nx'.color",
+            "[0, 1]",
+        ),
     ],
 )
 def test_bad_field_names_the_file_and_the_field(tmp_path, text, field, why):
@@ -262,20 +298,207 @@ def test_bad_field_names_the_file_and_the_field(tmp_path, text, field, why):
     assert str(path) in message
     assert field in message
     assert why in message
+    assert "\n" not in message
 
 
-def test_unparsable_toml_names_the_file(tmp_path):
+def _sphere(center, radius) -> str:
+    return f'[[obstacles]]\ntype = "sphere"\ncenter = {list(center)}\nradius = {radius}\n'
+
+
+_RADIUS = f"{TaskConfig().collision_radius_m} m collision radius"  # the task's number, not a copy
+
+
+@pytest.mark.parametrize(
+    ("text", "field", "why"),
+    [
+        # starts and goals inside an obstacle, or within the collision radius of one or of a wall
+        (
+            _BASE + _sphere((3.0, -3.0, 2.0), 0.5),
+            "scenarios.air-water.start",
+            "lies 0.50 m inside obstacles[0]",
+        ),
+        (_BASE + _sphere((3.0, -3.0, 2.9), 0.5), "scenarios.air-water.start", "0.40 m from obstacles[0]"),
+        (_BASE + _sphere((-2.5, 2.5, -1.1), 0.3), "scenarios.air-water.goal", "0.30 m from obstacles[0]"),
+        (
+            _BASE.replace("[3.0, -3.0, 2.0]", "[4.5, -3.0, 2.0]"),
+            "scenarios.air-water.start",
+            "from the arena wall",
+        ),
+        (_BASE.replace("[3.0, -3.0, 2.0]", "[3.0, -3.0, 4.75]"), "scenarios.air-water.start", "heights"),
+        # a goal walled off from its start: a wall across the arena, floor to z = 5
+        (
+            _BASE
+            + '[[obstacles]]\ntype = "box"\ncenter = [0.0, 0.0, 1.85]\nhalf_extents = [0.1, 5.0, 3.15]\n',
+            "scenarios.air-water.goal",
+            "can never be reached",
+        ),
+        # a block filling the air above the pool: no training start in the air
+        (
+            'name = "full"\n[[obstacles]]\ntype = "box"\ncenter = [0.0, 0.0, 2.5]\n'
+            "half_extents = [5.0, 5.0, 2.0]\n",
+            "obstacles",
+            "no room for training starts in the air",
+        ),
+        ('name = "narrow"\n[arena]\nhalf_width_m = 0.9\n', "arena.half_width_m", "too small for the vehicle"),
+        ('name = "shallow"\n[arena]\nfloor_z_m = -0.5\n', "arena.floor_z_m", "sink through the floor"),
+    ],
+)
+def test_world_the_vehicle_cannot_use_is_refused_with_clearance_and_fix(tmp_path, text, field, why):
+    path = _write(tmp_path, text)
+    with pytest.raises(WorldFileError) as err:
+        load_world(path)
+    message = str(err.value)
+    assert message.startswith(f"{path}: {field}: ")
+    assert why in message
+    assert "\n" not in message
+    assert re.search(r"move it|make it|set it|remove or shrink|open a gap", message), message
+    if "from" in why or "inside" in why:  # the clearance found, and the one needed
+        assert _RADIUS in message and "needs" in message
+
+
+@settings(max_examples=15, deadline=None, database=None)
+@given(gap_m=st.floats(0.3, 2.5), at_m=st.floats(-3.0, 3.0))
+def test_reachability_check_refuses_only_worlds_without_a_path(tmp_path_factory, gap_m, at_m):
+    # A wall across the arena at x = 0, floor to z = 5, with a full-height gap of gap_m centred on
+    # y = at_m; start and goal on either side. The continuum has a path iff gap_m > 2 x 0.62 m.
+    lo, hi = at_m - gap_m / 2, at_m + gap_m / 2
+    walls = (
+        Box((0.0, (lo - 5.0) / 2, 1.85), (0.1, (lo + 5.0) / 2, 3.15)),
+        Box((0.0, (hi + 5.0) / 2, 1.85), (0.1, (5.0 - hi) / 2, 3.15)),
+    )
+    open_world = load_world(_write(tmp_path_factory.mktemp("gap"), _BASE))
+    world = dataclasses.replace(open_world, obstacles=walls)
+    sc = world.scenario("air-water")
+    try:
+        check_world(world)
+        refused = False
+    except WorldFileError as err:
+        assert "can never be reached" in str(err)
+        refused = True
+    if _path_exists(world, sc.start, sc.goal):  # the strict lattice oracle found a path
+        assert not refused
+    if gap_m < 2 * COLLISION_RADIUS_M - 0.4:  # the check's slack: half a 0.2 m cell's diagonal per side
+        assert refused
+
+
+def test_clearance_checks_use_the_task_s_limits(tmp_path):
+    # A goal 0.30 m from a sphere: refused with the default 0.62 m radius, fine for a 0.25 m vehicle.
+    path = _write(tmp_path, _BASE + _sphere((-2.5, 2.5, -1.1), 0.3))
+    with pytest.raises(WorldFileError, match="collision radius"):
+        load_world(path)
+    small = VehicleLimits(collision_radius_m=0.25)
+    world = load_world(_write(tmp_path, _BASE, "open.toml"))
+    check_world(dataclasses.replace(world, obstacles=(Sphere((-2.5, 2.5, -1.1), 0.3),)), small)
+
+
+def test_vehicle_limits_default_to_the_task_s_defaults():
+    # world_checks cannot import cuprl.sim.task (it imports the world: a cycle), so it keeps a copy.
+    assert VehicleLimits() == VehicleLimits.from_task(TaskConfig())
+
+
+def test_deep_nesting_is_refused_in_both_formats(tmp_path):
+    deep = "[" * 20000 + "]" * 20000
+    for name, text in [
+        ("deep.toml", f"name = {deep}\n"),
+        ("deep.yaml", f"name: {deep}\n"),
+        ("block.yaml", "name:\n  " + "- " * 20000 + "x\n"),
+    ]:
+        path = _write(tmp_path, text, name)
+        with pytest.raises(WorldFileError, match="nest") as err:
+            load_world(path)
+        assert str(err.value).startswith(str(path)) and "\n" not in str(err.value)
+
+
+def test_yaml_refuses_a_repeated_key_with_its_position_as_toml_does(tmp_path):
+    scenario = "  air-water:\n    start: [3.0, -3.0, 2.0]\n    goal: [-2.5, 2.5, -0.5]\n"
+    twice = "name: t\nscenarios:\n" + scenario + scenario
+    radius = "name: t\nobstacles:\n  - type: sphere\n    center: [0, 0, 0]\n    radius: 1\n    radius: 2\n"
+    for text, key, line in [(twice, "air-water", 6), (radius, "radius", 6)]:
+        path = _write(tmp_path, text, "world.yaml")
+        with pytest.raises(WorldFileError) as err:
+            load_world(path)
+        assert re.fullmatch(
+            rf"{re.escape(str(path))}:{line}:\d+: not valid YAML: duplicate key '{key}'.*", str(err.value)
+        )
+    toml_twice = _BASE + _CYLINDER.replace("radius = 0.6", "radius = 0.6\nradius = 0.7")
+    with pytest.raises(WorldFileError, match="not valid TOML"):
+        load_world(_write(tmp_path, toml_twice))
+
+
+def test_yaml_merge_keys_still_override(tmp_path):
+    # `<<` is YAML's own "copy and override": not a repeated key.
+    text = (
+        "name: t\nobstacles:\n  - &pillar {type: sphere, center: [0, 0, 1], radius: 0.5}\n"
+        "  - {<<: *pillar, center: [1.5, 1.5, 1]}\n"
+    )
+    world = load_world(_write(tmp_path, text, "world.yaml"))
+    assert [ob.center for ob in world.obstacles] == [(0.0, 0.0, 1.0), (1.5, 1.5, 1.0)]
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".yaml", ".yml"])
+@pytest.mark.parametrize("text", ["", "# only a comment\n", "\n\n"])
+def test_an_empty_world_file_is_refused_in_every_format(tmp_path, suffix, text):
+    path = _write(tmp_path, text, f"world{suffix}")
+    with pytest.raises(WorldFileError, match="the world file is empty; a minimal world") as err:
+        load_world(path)
+    assert str(err.value).startswith(str(path))
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".yaml"])
+def test_a_byte_order_mark_is_accepted(tmp_path, suffix):
+    text = _BASE if suffix == ".toml" else yaml.safe_dump({"name": "tiny", "scenarios": {}})
+    plain = load_world(_write(tmp_path, text, f"plain{suffix}"))
+    bom = tmp_path / f"bom{suffix}"
+    bom.write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    assert dataclasses.replace(load_world(bom), path=plain.path) == plain
+
+
+def test_a_directory_is_named_as_a_directory(tmp_path):
+    (tmp_path / "looks.toml").mkdir()
+    for path in (tmp_path, tmp_path / "looks.toml", f"{tmp_path}/"):
+        with pytest.raises(WorldFileError, match="is a directory, not a world file"):
+            load_world(path)
+
+
+def test_too_many_primitives_are_refused_with_the_limit(tmp_path):
+    spheres = "".join(
+        _sphere((0.01 * (i % 100), 4.5, -1.0 + 0.001 * i), 0.001) for i in range(MAX_OBSTACLES + 1)
+    )
+    path = _write(tmp_path, 'name = "crowd"\n' + spheres)
+    with pytest.raises(
+        WorldFileError, match=f"{MAX_OBSTACLES + 1} primitives exceed the limit of {MAX_OBSTACLES}"
+    ):
+        load_world(path)
+
+
+def test_an_oversized_file_is_refused_without_reading_it(tmp_path):
+    path = tmp_path / "huge.toml"
+    with path.open("wb") as f:
+        f.truncate(MAX_FILE_BYTES + 1)  # sparse: nothing written
+    with pytest.raises(WorldFileError, match="world files are limited to 8 MiB"):
+        load_world(path)
+
+
+def test_worlds_load_without_torch():
+    code = "import sys, cuprl.sim.world as w; w.load_world('maze'); assert 'torch' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_unparsable_toml_names_the_file_line_and_column(tmp_path):
     path = _write(tmp_path, _BASE + "radius = = 3\n")
-    with pytest.raises(WorldFileError, match="not valid TOML") as err:
+    with pytest.raises(WorldFileError) as err:
         load_world(path)
-    assert str(path) in str(err.value)
+    line = len(_BASE.splitlines()) + 1
+    assert str(err.value) == f"{path}:{line}:10: not valid TOML: Invalid value"
 
 
-def test_unparsable_yaml_names_the_file(tmp_path):
+def test_unparsable_yaml_names_the_file_line_and_column_on_one_line(tmp_path):
     path = _write(tmp_path, "name: [unclosed\n", "world.yaml")
-    with pytest.raises(WorldFileError, match="not valid YAML") as err:
+    with pytest.raises(WorldFileError) as err:
         load_world(path)
-    assert str(path) in str(err.value)
+    message = str(err.value)
+    assert message.startswith(f"{path}:2:1: not valid YAML: ")
+    assert "flow sequence at line 1, column 7" in message and "\n" not in message
 
 
 def test_missing_file_names_the_file(tmp_path):

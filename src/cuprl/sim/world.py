@@ -24,15 +24,28 @@ File format (TOML shown; YAML with the same structure loads identically)::
     start_yaw = 2.36
     goal = [-3.2, 3.2, -0.4]
 
-Every error is a :class:`~cuprl.errors.WorldFileError` naming the file, the field path
-(``obstacles[3].radius``) and what is wrong.
+Every error is a :class:`~cuprl.errors.WorldFileError` on one line naming the file, the field path
+(``obstacles[3].radius``) and what is wrong; parse errors give ``file:line:col``. Both formats follow
+the same rules (issue 14):
+
+- A leading UTF-8 byte-order mark is accepted and ignored. An empty document (nothing, or only
+  comments) is refused: a minimal world is ``name = "..."``.
+- A key given twice in one table is refused (TOML's rule; the YAML loader refuses it too).
+- Numbers are ints or floats, never booleans, and must be finite in float32, the simulator's dtype
+  (``|x| <= FLOAT32_MAX``); sizes must be at least ``MIN_LENGTH_M``.
+- At most ``MAX_OBSTACLES`` primitives, and files of at most ``MAX_FILE_BYTES``: the renderer tests
+  every primitive for every ray, so load-and-render time grows linearly with their number
+  (docs/benchmarks.md, "World loading at scale").
+- A world the vehicle cannot use is refused: see :mod:`cuprl.sim.world_checks` (scenario starts and
+  goals clear of every surface, goals reachable, room for training starts, an arena that fits).
 """
 
 from __future__ import annotations
 
-import difflib
-import math
+import functools
 import os
+import re
+import stat
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from importlib import resources
@@ -42,6 +55,18 @@ from typing import Any
 import numpy as np
 
 from cuprl.errors import WorldFileError
+from cuprl.sim.world_checks import (
+    FLOAT32_MAX,
+    KINDS,
+    MIN_LENGTH_M,
+    FieldChecker,
+    check_world,
+    did_you_mean,
+    join_path,
+    one_line,
+    show,
+    type_name,
+)
 
 try:
     import tomllib
@@ -53,6 +78,16 @@ Vec3 = tuple[float, float, float]
 TEXTURES = ("none", "checker", "stripes", "noise")
 SCENARIOS = ("air-water", "water-air")
 _SUFFIXES = (".toml", ".yaml", ".yml")
+
+MAX_OBSTACLES = 5000
+"""Most primitives a world may have. Chosen by measurement (ours, docs/benchmarks.md "World loading at
+scale"): on the 2-core CI CPU, loading a world and rendering one 8 x 8 view took ~9 s at this limit and
+~18 s at 10^4 primitives, ~90 % of it the render (~1.6 ms per primitive per view: the renderer tests
+every primitive for every ray). A training step renders every env's view, so far fewer primitives are
+practical to train with."""
+MAX_FILE_BYTES = 8 * 1024 * 1024
+"""Largest world file read, bytes (ours): ~15x a file of ``MAX_OBSTACLES`` primitives, so that a huge
+file is refused at once instead of being parsed for minutes."""
 
 
 @dataclass(frozen=True)
@@ -154,12 +189,36 @@ class World:
     scenarios: dict[str, Scenario]
     path: str
 
+    def obstacle_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The obstacles as arrays, P = ``len(obstacles)``: ``(kind, center, rot, size)``.
+
+        kind: (P,) int64 index into ``KINDS``; center: (P, 3) m; rot: (P, 3, 3) local->world
+        (:func:`rpy_to_matrix`); size: (P, 3) m: box half extents, cylinder (radius, half_length, 0),
+        sphere (radius, 0, 0). All float64.
+        """
+        n = len(self.obstacles)
+        kind = np.empty(n, dtype=np.int64)
+        center = np.empty((n, 3))
+        size = np.zeros((n, 3))
+        rpy = np.zeros((n, 3))
+        for i, ob in enumerate(self.obstacles):
+            center[i] = ob.center
+            if isinstance(ob, Box):
+                kind[i], size[i], rpy[i] = KINDS.index("box"), ob.half_extents, ob.rpy
+            elif isinstance(ob, Cylinder):
+                kind[i], size[i, :2], rpy[i] = KINDS.index("cylinder"), (ob.radius, ob.half_length), ob.rpy
+            else:
+                kind[i], size[i, 0] = KINDS.index("sphere"), ob.radius
+        return kind, center, rpy_to_matrix(rpy).reshape(n, 3, 3), size
+
     def scenario(self, name: str) -> Scenario:
         """The scenario ``name``; WorldFileError naming the ones this world has otherwise."""
         if name not in self.scenarios:
             raise WorldFileError(
-                f"{self.path}: world '{self.name}' has no scenario '{name}'; "
-                f"it has: {', '.join(sorted(self.scenarios)) or 'none'}"
+                one_line(
+                    f"{self.path}: world '{self.name}' has no scenario '{name}'; "
+                    f"it has: {', '.join(sorted(self.scenarios)) or 'none'}"
+                )
             )
         return self.scenarios[name]
 
@@ -221,109 +280,141 @@ def load_world(name_or_path: str | os.PathLike) -> World:
     if not is_path and text in shipped:
         return _load_file(_worlds_dir() / f"{text}.toml", required_scenarios=SCENARIOS)
     if not is_path and not os.path.exists(text):
-        hint = _did_you_mean(text, shipped)
+        hint = did_you_mean(text, shipped)
         raise WorldFileError(
-            f"unknown world '{text}'.{hint} Shipped worlds: {', '.join(shipped)}; "
-            "or pass a path to a .toml/.yaml/.yml world file"
+            one_line(
+                f"unknown world '{text}'.{hint} Shipped worlds: {', '.join(shipped)}; "
+                "or pass a path to a .toml/.yaml/.yml world file"
+            )
         )
     return _load_file(Path(text), required_scenarios=())
 
 
 def _load_file(path: Path, required_scenarios: Sequence[str]) -> World:
-    where = str(path)
-    if path.suffix not in _SUFFIXES:
-        raise WorldFileError(
-            f"{where}: unsupported world file type '{path.suffix}'; use .toml, .yaml or .yml"
-        )
-    try:
-        raw = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise WorldFileError(f"{where}: world file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldFileError(f"{where}: cannot read world file: {exc}") from exc
-    if path.suffix == ".toml":
-        try:
-            data = tomllib.loads(raw)
-        except tomllib.TOMLDecodeError as exc:
-            raise WorldFileError(f"{where}: not valid TOML: {exc}") from exc
-    else:
-        import yaml
-
-        try:
-            data = yaml.safe_load(raw)
-        except yaml.YAMLError as exc:
-            raise WorldFileError(f"{where}: not valid YAML: {exc}") from exc
-    world = _parse(_Ctx(where), data, default_name=path.stem, path=where)
+    where = one_line(str(path))
+    data = _read_document(path, where)
+    world = _parse(FieldChecker(where), data, default_name=path.stem, path=str(path))
     for name in required_scenarios:
         if name not in world.scenarios:
             raise WorldFileError(f"{where}: scenarios: missing required scenario '{name}'")
     return world
 
 
-# ----------------------------------------------------------------------------------------------------------
-# Parsing: structure and types, with the field path of every value
-
-
-@dataclass(frozen=True)
-class _Ctx:
-    file: str
-
-    def error(self, fieldpath: str, message: str) -> WorldFileError:
-        return WorldFileError(
-            f"{self.file}: {fieldpath}: {message}" if fieldpath else f"{self.file}: {message}"
+def _read_document(path: Path, where: str) -> Any:
+    """The parsed TOML/YAML document of ``path``, or a one-line WorldFileError."""
+    if path.is_dir():
+        raise WorldFileError(
+            f"{where}: is a directory, not a world file; "
+            "pass a .toml, .yaml or .yml file (e.g. one inside it)"
         )
-
-    def table(self, value: Any, fieldpath: str, allowed: Sequence[str], required: Sequence[str] = ()) -> dict:
-        if not isinstance(value, Mapping):
-            raise self.error(fieldpath, f"expected a table, got {type(value).__name__}")
-        for key in value:
-            if key not in allowed:
-                hint = _did_you_mean(str(key), allowed)
-                raise self.error(
-                    _join(fieldpath, str(key)), f"unknown key.{hint} Valid keys: {', '.join(allowed)}"
-                )
-        for key in required:
-            if key not in value:
-                raise self.error(_join(fieldpath, key), "missing required field")
-        return dict(value)
-
-    def number(self, value: Any, fieldpath: str, positive: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(fieldpath, f"expected a number, got {type(value).__name__} {value!r}")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.error(fieldpath, f"must be finite, got {x}")
-        if positive and not x > 0:
-            raise self.error(fieldpath, f"must be > 0, got {x}")
-        return x
-
-    def vec3(self, value: Any, fieldpath: str, positive: bool = False) -> Vec3:
-        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise self.error(fieldpath, f"expected a list of 3 numbers, got {type(value).__name__} {value!r}")
-        if len(value) != 3:
-            raise self.error(fieldpath, f"expected 3 numbers, got {len(value)}: {list(value)!r}")
-        x, y, z = (self.number(v, f"{fieldpath}[{i}]", positive) for i, v in enumerate(value))
-        return (x, y, z)
-
-    def string(self, value: Any, fieldpath: str) -> str:
-        if not isinstance(value, str):
-            raise self.error(fieldpath, f"expected a string, got {type(value).__name__} {value!r}")
-        return value
-
-    def color(self, value: Any, fieldpath: str) -> Vec3:
-        rgb = self.vec3(value, fieldpath)
-        if not all(0.0 <= c <= 1.0 for c in rgb):
-            raise self.error(fieldpath, f"color components must be in [0, 1] (linear RGB), got {list(rgb)}")
-        return rgb
-
-
-def _did_you_mean(name: str, choices: Any) -> str:
-    close = difflib.get_close_matches(name, list(choices), n=1)
-    return f" Did you mean '{close[0]}'?" if close else ""
+    if path.suffix not in _SUFFIXES:
+        raise WorldFileError(
+            f"{where}: unsupported world file type '{one_line(path.suffix)}'; use .toml, .yaml or .yml"
+        )
+    try:
+        status = path.stat()
+    except FileNotFoundError:
+        raise WorldFileError(f"{where}: world file not found") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        raise WorldFileError(f"{where}: cannot read world file: {one_line(str(exc))}") from exc
+    if not stat.S_ISREG(status.st_mode):  # a FIFO would block the read forever
+        raise WorldFileError(f"{where}: not a regular file (a device, socket or pipe); pass a world file")
+    if status.st_size > MAX_FILE_BYTES:
+        raise WorldFileError(
+            f"{where}: the file is {status.st_size / 2**20:.1f} MiB; world files are limited to "
+            f"{MAX_FILE_BYTES / 2**20:.0f} MiB (and {MAX_OBSTACLES} obstacles)"
+        )
+    try:
+        # utf-8-sig: a leading byte-order mark (as some Windows editors write) is accepted and dropped.
+        raw = path.read_bytes().decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise WorldFileError(f"{where}: cannot read world file: {one_line(str(exc))}") from exc
+    fmt = "TOML" if path.suffix == ".toml" else "YAML"
+    try:
+        data = _parse_toml(raw, where) if fmt == "TOML" else _parse_yaml(raw, where)
+    except WorldFileError:
+        raise
+    except RecursionError:
+        raise WorldFileError(
+            f"{where}: not valid {fmt}: lists or tables nested too deeply for the parser; "
+            "a world nests at most 3 levels"
+        ) from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits, an impossible date
+        if "integer string conversion" in str(exc):
+            reason = "an integer has more than 4300 digits; numbers must be finite in float32 (|x| <= 3.4e38)"
+        else:
+            reason = one_line(str(exc))
+        raise WorldFileError(f"{where}: not valid {fmt}: {reason}") from exc
+    if data is None or (isinstance(data, Mapping) and not data):
+        raise WorldFileError(
+            f"{where}: the world file is empty; a minimal world (an arena without obstacles) is "
+            + ('name = "my-world"' if fmt == "TOML" else "name: my-world")
+        )
+    return data
 
 
-def _join(fieldpath: str, key: str) -> str:
-    return f"{fieldpath}.{key}" if fieldpath else key
+_TOML_POSITION = re.compile(r"^(.*) \(at line (\d+), column (\d+)\)$")
+
+
+def _parse_toml(raw: str, where: str) -> Any:
+    try:
+        return tomllib.loads(raw)
+    except tomllib.TOMLDecodeError as exc:
+        text = one_line(str(exc))
+        match = _TOML_POSITION.match(text)
+        if match:
+            problem, line, col = match.groups()
+            raise WorldFileError(f"{where}:{line}:{col}: not valid TOML: {problem}") from exc
+        raise WorldFileError(f"{where}: not valid TOML: {text}") from exc
+
+
+def _parse_yaml(raw: str, where: str) -> Any:
+    import yaml
+
+    try:
+        return yaml.load(raw, Loader=_yaml_loader())  # a SafeLoader subclass: no arbitrary objects
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        problem = exc.problem or exc.context or "invalid document"
+        if exc.context and exc.problem and exc.context_mark is not None and exc.context_mark != mark:
+            cm = exc.context_mark
+            problem += f" ({exc.context} at line {cm.line + 1}, column {cm.column + 1})"
+        at = f"{where}:{mark.line + 1}:{mark.column + 1}" if mark is not None else where
+        raise WorldFileError(f"{at}: not valid YAML: {one_line(problem)}") from exc
+    except yaml.YAMLError as exc:
+        raise WorldFileError(f"{where}: not valid YAML: {one_line(str(exc))}") from exc
+
+
+@functools.cache
+def _yaml_loader() -> type:
+    """yaml's safe loader (the C one where built) refusing repeated keys, as TOML does."""
+    import yaml
+
+    base = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+    class StrictSafeLoader(base):  # type: ignore[misc, valid-type]
+        def construct_mapping(self, node, deep=False):
+            if isinstance(node, yaml.MappingNode):
+                seen: dict[Any, Any] = {}
+                for key_node, _ in node.value:
+                    if key_node.tag == "tag:yaml.org,2002:merge":
+                        continue  # `<<: *base` merges, and explicit keys override it: YAML's own rule
+                    key = self.construct_object(key_node, deep=True)
+                    try:
+                        first = seen.setdefault(key, key_node)
+                    except TypeError:
+                        continue  # an unhashable key: the base loader refuses it
+                    if first is not key_node:
+                        raise yaml.constructor.ConstructorError(
+                            "while constructing a mapping",
+                            node.start_mark,
+                            f"duplicate key {show(key)} (first given on line {first.start_mark.line + 1}); "
+                            "give each key once",
+                            key_node.start_mark,
+                        )
+            return super().construct_mapping(node, deep)
+
+    return StrictSafeLoader
 
 
 _TOP_KEYS = ("name", "description", "source", "arena", "materials", "obstacles", "scenarios")
@@ -339,7 +430,7 @@ _OBSTACLE_REQUIRED = {
 }
 
 
-def _parse(ctx: _Ctx, data: Any, default_name: str, path: str) -> World:
+def _parse(ctx: FieldChecker, data: Any, default_name: str, path: str) -> World:
     top = ctx.table(data, "", _TOP_KEYS)
     world = World(
         name=ctx.string(top.get("name", default_name), "name"),
@@ -355,7 +446,7 @@ def _parse(ctx: _Ctx, data: Any, default_name: str, path: str) -> World:
     return world
 
 
-def _parse_arena(ctx: _Ctx, value: Any) -> Arena:
+def _parse_arena(ctx: FieldChecker, value: Any) -> Arena:
     names = tuple(f.name for f in fields(Arena))
     table = ctx.table(value, "arena", names)
     kwargs: dict[str, Any] = {}
@@ -377,22 +468,21 @@ def _parse_arena(ctx: _Ctx, value: Any) -> Arena:
     return arena
 
 
-def _parse_materials(ctx: _Ctx, value: Any) -> dict[str, Material]:
-    if not isinstance(value, Mapping):
-        raise ctx.error("materials", f"expected a table of named materials, got {type(value).__name__}")
+def _parse_materials(ctx: FieldChecker, value: Any) -> dict[str, Material]:
     materials = dict(DEFAULT_MATERIALS)
-    for name, spec in value.items():
-        fieldpath = f"materials.{name}"
+    for name, spec in ctx.named(value, "materials", "material").items():
+        fieldpath = join_path("materials", name)
         table = ctx.table(spec, fieldpath, ("color", "texture", "color2", "scale_m"), required=("color",))
         texture = ctx.string(table.get("texture", "none"), f"{fieldpath}.texture")
         if texture not in TEXTURES:
-            hint = _did_you_mean(texture, TEXTURES)
+            hint = did_you_mean(texture, TEXTURES)
             raise ctx.error(
-                f"{fieldpath}.texture", f"unknown texture '{texture}'.{hint} Valid: {', '.join(TEXTURES)}"
+                f"{fieldpath}.texture",
+                f"unknown texture {show(texture)}.{hint} Valid: {', '.join(TEXTURES)}",
             )
         color2 = table.get("color2")
-        materials[str(name)] = Material(
-            name=str(name),
+        materials[name] = Material(
+            name=name,
             color=ctx.color(table["color"], f"{fieldpath}.color"),
             texture=texture,
             color2=None if color2 is None else ctx.color(color2, f"{fieldpath}.color2"),
@@ -401,23 +491,30 @@ def _parse_materials(ctx: _Ctx, value: Any) -> dict[str, Material]:
     return materials
 
 
-def _parse_obstacles(ctx: _Ctx, value: Any) -> tuple[Primitive, ...]:
+def _parse_obstacles(ctx: FieldChecker, value: Any) -> tuple[Primitive, ...]:
     if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence):
-        raise ctx.error("obstacles", f"expected a list of obstacle tables, got {type(value).__name__}")
+        raise ctx.error(
+            "obstacles", f"expected a list of obstacle tables, got {type_name(value)} {show(value)}"
+        )
+    if len(value) > MAX_OBSTACLES:
+        raise ctx.error(
+            "obstacles",
+            f"{len(value)} primitives exceed the limit of {MAX_OBSTACLES}: the renderer tests every "
+            "primitive for every ray, ~1.6 ms per primitive per view on a CPU (docs/benchmarks.md, "
+            "'World loading at scale'); merge small primitives into larger ones or drop some",
+        )
+    kinds = ", ".join(map(repr, _OBSTACLE_KEYS))
     out: list[Primitive] = []
     for i, spec in enumerate(value):
         fieldpath = f"obstacles[{i}]"
         if not isinstance(spec, Mapping):
-            raise ctx.error(fieldpath, f"expected a table, got {type(spec).__name__}")
-        kind = spec.get("type")
+            raise ctx.error(fieldpath, f"expected a table, got {type_name(spec)} {show(spec)}")
         if "type" not in spec:
-            raise ctx.error(
-                f"{fieldpath}.type", f"missing; choose one of {', '.join(map(repr, _OBSTACLE_KEYS))}"
-            )
-        if kind not in _OBSTACLE_KEYS:
-            raise ctx.error(
-                f"{fieldpath}.type", f"got {kind!r}; choose one of {', '.join(map(repr, _OBSTACLE_KEYS))}"
-            )
+            raise ctx.error(f"{fieldpath}.type", f"missing; choose one of {kinds}")
+        kind = spec["type"]
+        if not isinstance(kind, str) or kind not in _OBSTACLE_KEYS:
+            got = f"{type_name(kind)} {show(kind)}" if not isinstance(kind, str) else show(kind)
+            raise ctx.error(f"{fieldpath}.type", f"got {got}; choose one of {kinds}")
         t = ctx.table(spec, fieldpath, _OBSTACLE_KEYS[kind], _OBSTACLE_REQUIRED[kind])
         center = ctx.vec3(t["center"], f"{fieldpath}.center")
         material = ctx.string(t.get("material", "default"), f"{fieldpath}.material")
@@ -436,14 +533,12 @@ def _parse_obstacles(ctx: _Ctx, value: Any) -> tuple[Primitive, ...]:
     return tuple(out)
 
 
-def _parse_scenarios(ctx: _Ctx, value: Any) -> dict[str, Scenario]:
-    if not isinstance(value, Mapping):
-        raise ctx.error("scenarios", f"expected a table of named scenarios, got {type(value).__name__}")
+def _parse_scenarios(ctx: FieldChecker, value: Any) -> dict[str, Scenario]:
     out: dict[str, Scenario] = {}
-    for name, spec in value.items():
-        fieldpath = f"scenarios.{name}"
+    for name, spec in ctx.named(value, "scenarios", "scenario").items():
+        fieldpath = join_path("scenarios", name)
         if name not in SCENARIOS:
-            hint = _did_you_mean(str(name), SCENARIOS)
+            hint = did_you_mean(name, SCENARIOS)
             raise ctx.error(fieldpath, f"unknown scenario name.{hint} Valid: {', '.join(SCENARIOS)}")
         t = ctx.table(spec, fieldpath, ("start", "start_yaw", "goal"), required=("start", "goal"))
         out[name] = Scenario(
@@ -459,15 +554,17 @@ def _parse_scenarios(ctx: _Ctx, value: Any) -> dict[str, Scenario]:
 # Semantic checks on the assembled world
 
 
-def _check(ctx: _Ctx, world: World) -> None:
+def _check(ctx: FieldChecker, world: World) -> None:
+    """References and media here; whether the vehicle can use the world in :mod:`.world_checks`."""
     arena = world.arena
     refs = [("arena.wall_material", arena.wall_material), ("arena.floor_material", arena.floor_material)]
     refs += [(f"obstacles[{i}].material", ob.material) for i, ob in enumerate(world.obstacles)]
     for fieldpath, name in refs:
         if name not in world.materials:
-            hint = _did_you_mean(name, world.materials)
+            hint = did_you_mean(name, world.materials)
             raise ctx.error(
-                fieldpath, f"undefined material '{name}'.{hint} Defined: {', '.join(sorted(world.materials))}"
+                fieldpath,
+                f"undefined material {show(name)}.{hint} Defined: {', '.join(sorted(world.materials))}",
             )
     for name, sc in world.scenarios.items():
         # air-water starts above the surface and ends below it; water-air the reverse.
@@ -488,10 +585,15 @@ def _check(ctx: _Ctx, world: World) -> None:
                 raise ctx.error(fieldpath, f"a '{name}' {key} must be in the air (z > 0), got z = {z}")
             if not in_air and not z < 0.0:
                 raise ctx.error(fieldpath, f"a '{name}' {key} must be under water (z < 0), got z = {z}")
+    check_world(world)
 
 
 __all__ = [
     "DEFAULT_MATERIALS",
+    "FLOAT32_MAX",
+    "MAX_FILE_BYTES",
+    "MAX_OBSTACLES",
+    "MIN_LENGTH_M",
     "SCENARIOS",
     "TEXTURES",
     "Arena",
