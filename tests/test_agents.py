@@ -18,15 +18,14 @@ from cuprl.agents import (
     Agent,
     PixelEncoder,
     algorithm_config,
-    benchmark_update,
     center_crop,
     contrastive_logits,
     critic_loss,
     crop,
     random_crop,
-    synthetic_batch,
 )
 from cuprl.agents.contrastive import ContrastiveHead, crop_offsets
+from cuprl.bench.agent import benchmark_update, synthetic_batch
 from cuprl.envs.huauv_nav import TensorObs
 from cuprl.errors import CheckpointError, ConfigError
 from cuprl.replay import ReplayBuffer, ReplayConfig
@@ -423,3 +422,43 @@ def test_benchmark_update_reports_times_and_ratio() -> None:
     assert result["update_s"] > 0 and result["encoder_pass_s"] > 0
     assert result["ratio"] == pytest.approx(result["update_s"] / result["encoder_pass_s"])
     assert result["device"].startswith("cpu")
+
+
+# ---------------------------------------------------------------------- built from the env's spec
+def test_for_spec_builds_the_agent_the_observation_feeds() -> None:
+    from cuprl.envs.spec import ObservationSpec
+
+    cfg = algorithm_config("cuprl", image_size=PX, frame_stack=3, hidden_dim=16)
+    spec = ObservationSpec(frame_stack=3, height_px=PX, width_px=PX, rgb=True, depth=True, pose_dim=9)
+    agent = Agent.for_spec(cfg, spec, seed=0)
+    assert (agent.pose_dim, agent.action_dim) == (9, 3)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"depth": False}, "reads depth but the env's observation has none"),
+        ({"frame_stack": 2}, "frame_stack=3 but the env's observation has 2"),
+        ({"height_px": PX + 4, "width_px": PX + 4}, "image_size="),
+    ],
+)
+def test_for_spec_refuses_an_observation_the_agent_cannot_read(change, message) -> None:
+    import dataclasses
+
+    from cuprl.envs.spec import ObservationSpec
+
+    cfg = algorithm_config("cuprl", image_size=PX, frame_stack=3, hidden_dim=16)
+    spec = ObservationSpec(frame_stack=3, height_px=PX, width_px=PX, rgb=True, depth=True, pose_dim=4)
+    with pytest.raises(ConfigError, match=message):
+        Agent.for_spec(cfg, dataclasses.replace(spec, **change))
+
+
+def test_for_spec_checks_the_range_beams_of_the_state_agent() -> None:
+    from cuprl.envs.spec import ObservationSpec
+
+    spec = ObservationSpec(
+        frame_stack=3, height_px=0, width_px=0, rgb=False, depth=False, pose_dim=4, range_beams=12
+    )
+    with pytest.raises(ConfigError, match="range_beams=20 but the env's observation has 12"):
+        Agent.for_spec(algorithm_config("sac", hidden_dim=16), spec)
+    assert Agent.for_spec(algorithm_config("sac", hidden_dim=16, range_beams=12), spec, seed=0).pose_dim == 4

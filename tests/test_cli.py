@@ -7,8 +7,9 @@ import json
 import pytest
 from PIL import Image
 
-from cuprl import bench
-from cuprl.cli import main, parse_pose
+from cuprl.bench import sim as bench_sim
+from cuprl.cli import main
+from cuprl.commands.render import parse_pose
 from cuprl.errors import ConfigError
 
 VIEWS = ("air.png", "water.png", "surface_above.png", "surface_below.png")
@@ -160,8 +161,8 @@ def test_update_markdown_replaces_rows_and_drops_placeholders(tmp_path):
         "torch_version": "2.13.0",
         "timestamp": "2026-01-01T00:00:00+00:00",
     }
-    bench.update_markdown(md, [result])
-    bench.update_markdown(md, [dict(result, env_steps_per_s=2500.0)])
+    bench_sim.update_markdown(md, [result])
+    bench_sim.update_markdown(md, [dict(result, env_steps_per_s=2500.0)])
     text = md.read_text()
     assert "TODO" not in text and "intro" in text and text.rstrip().endswith("after")
     assert "2,500" in text and "2,400" not in text
@@ -196,7 +197,7 @@ def test_render_sheet_worlds_writes_one_png(tmp_path, capsys):
 
 
 def test_render_sheet_water_writes_one_png_at_the_default_path(tmp_path, monkeypatch, capsys):
-    from cuprl.sim.optics import WATER_PRESETS
+    from cuprl.sim.water import WATER_PRESETS
 
     monkeypatch.chdir(tmp_path)
     assert main(["render", "--sheet", "water", "--world", "maze", "--image-size", "16"]) == 0

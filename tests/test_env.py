@@ -345,3 +345,48 @@ def test_randomized_env_passes_the_checker_and_replays_from_its_seed(make_env):
     assert np.array_equal(first["rgb"], again["rgb"])
     other, _ = env.reset(seed=6)
     assert not np.array_equal(first["rgb"], other["rgb"])
+
+
+# ---------------------------------------------------------------------- the observation spec (issue 13 §5)
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"rgb": False},
+        {"depth": False, "frame_stack": 2},
+        {"camera": False, "range_sensor": True},
+        {"pose": "ref9", "range_sensor": True},
+    ],
+)
+def test_observation_spec_describes_the_observation(kwargs) -> None:
+    env = HUAUVNavVectorEnv(num_envs=2, world="empty", image_size=8, **kwargs)
+    spec = env.observation_spec
+    obs, _ = env.reset(seed=0)
+    expected = {"pose": (2, spec.pose_dim)}
+    if spec.rgb:
+        expected["rgb"] = (2, spec.rgb_channels, *spec.image_hw)
+    if spec.depth:
+        expected["depth"] = (2, spec.depth_channels, *spec.image_hw)
+    if spec.range_beams:
+        expected["ranges"] = (2, spec.range_beams)
+    assert {k: v.shape for k, v in obs.items()} == expected
+    assert env.single_action_space.shape == (spec.action_dim,)
+    assert HUAUVNavEnv(world="empty", image_size=8, **kwargs).observation_spec == spec
+
+
+def test_reset_refuses_options_instead_of_dropping_them() -> None:
+    env = HUAUVNavEnv(world="empty", image_size=8)
+    env.reset(seed=0, options={})  # empty: nothing dropped
+    with pytest.raises(ConfigError, match="takes no reset options"):
+        env.reset(seed=0, options={"scenario": "air-water"})
+    with pytest.raises(ConfigError, match="takes no reset options"):
+        HUAUVNavVectorEnv(num_envs=1, world="empty", image_size=8).reset(options={"goal": (0, 0, 1)})
+
+
+def test_a_vector_env_without_autoreset_keeps_an_ended_row_running() -> None:
+    env = HUAUVNavVectorEnv(
+        num_envs=1, world="empty", image_size=8, camera=False, max_episode_steps=2, autoreset=False
+    )
+    env.reset_tensor(seed=0)
+    steps = [int(env.step_tensor(torch.zeros(1, 3))[4]["episode_step"][0]) for _ in range(3)]
+    assert steps == [1, 2, 3]  # no reset after the truncation at step 2

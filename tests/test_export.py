@@ -14,17 +14,18 @@ import torch
 
 from cuprl.agents import Agent, algorithm_config
 from cuprl.cli import main
-from cuprl.deploy import POSE_COMPONENTS, PolicyGraph
-from cuprl.deploy.runtime import jit_quiet
-from cuprl.errors import ActionError, CheckpointError, ConfigError
-from cuprl.export import (
+from cuprl.deploy import (
+    POSE_COMPONENTS,
     ExportError,
     ParityError,
+    PolicyGraph,
     check_export,
     export_run,
     load_policy,
     record_observations,
 )
+from cuprl.deploy.runtime import jit_quiet
+from cuprl.errors import ActionError, CheckpointError, ConfigError
 from cuprl.sim.dynamics import action_to_command
 from cuprl.sim.task import POSE_MODES, TaskConfig
 from cuprl.train import make_config, train

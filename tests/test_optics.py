@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cuprl.errors import ConfigError
-from cuprl.sim.optics import WATER_PRESETS, WaterType, attenuate, downwelling, water_path_length, water_type
+from cuprl.sim.optics import attenuate, downwelling, water_path_length
+from cuprl.sim.water import WATER_PRESETS, WaterType, water_type
 
 PROPERTY = settings(max_examples=100, deadline=None)
 FLOOR_Z_M = -1.3

@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 from cuprl.config import from_dict
 from cuprl.errors import ConfigError
 from cuprl.sim import randomization, rng
-from cuprl.sim.optics import WATER_PRESETS, WaterType
 from cuprl.sim.randomization import (
     Appearance,
     RandomizationConfig,
@@ -24,6 +23,7 @@ from cuprl.sim.randomization import (
     sample_appearance,
 )
 from cuprl.sim.shading import Lighting
+from cuprl.sim.water import WATER_PRESETS, WaterType
 
 PROPERTY = settings(max_examples=40, deadline=None)
 LIGHT = Lighting()

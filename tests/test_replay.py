@@ -14,12 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 import torch
-from gymnasium import spaces
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cuprl.config import from_dict
 from cuprl.envs.huauv_nav import TensorObs, _push_frame
+from cuprl.envs.spec import ObservationSpec
 from cuprl.errors import CheckpointError, ConfigError
 from cuprl.replay import (
     PrioritizedSampler,
@@ -344,16 +344,24 @@ def test_real_vector_env_stacks_are_rebuilt_exactly():
     assert len(buffer) > 0
 
 
-def test_for_env_rejects_a_different_frame_stack():
-    class Env:
-        single_observation_space = spaces.Dict(
-            {"depth": spaces.Box(0, 255, (4, 8, 8), np.uint8), "pose": spaces.Box(-1, 1, (4,), np.float32)}
-        )
-        single_action_space = spaces.Box(-1, 1, (3,), np.float32)
-        num_envs = 1
+def test_for_spec_rejects_a_different_frame_stack():
+    spec = ObservationSpec(frame_stack=4, height_px=8, width_px=8, rgb=False, depth=True, pose_dim=4)
+    with pytest.raises(ConfigError, match="frame_stack=3 but the env stacks 4"):
+        ReplayBuffer.for_spec(ReplayConfig(store_rgb=False), spec, num_envs=1)
 
-    with pytest.raises(ConfigError, match="frame_stack"):
-        ReplayBuffer.for_env(ReplayConfig(), Env())
+
+def test_for_spec_rejects_frames_the_observation_lacks():
+    spec = ObservationSpec(frame_stack=3, height_px=0, width_px=0, rgb=False, depth=False, pose_dim=4)
+    with pytest.raises(ConfigError, match="stores rgb and depth frames but the env's observation has none"):
+        ReplayBuffer.for_spec(ReplayConfig(), spec, num_envs=1)
+
+
+def test_for_spec_shapes_the_buffer_from_the_spec():
+    spec = ObservationSpec(
+        frame_stack=2, height_px=6, width_px=5, rgb=True, depth=False, pose_dim=9, range_beams=7, action_dim=3
+    )
+    buffer = ReplayBuffer.for_spec(ReplayConfig(frame_stack=2, store_depth=False), spec, num_envs=3)
+    assert (buffer.image_hw, buffer.pose_dim, buffer.ranges_dim, buffer.num_envs) == ((6, 5), 9, 7, 3)
 
 
 # ---------------------------------------------------------------------- samplers

@@ -46,7 +46,7 @@ LIMITS = {"lx": (0.0, 0.3), "az": (-0.3, 0.3), "lz": (-0.3, 0.3)}
 RECORDER = textwrap.dedent(
     """
     import json, sys, time
-    from cuprl.ros import _rospy, contract
+    from cuprl.ros import _rospy, contract, topics
     ros = _rospy.load()
     out = open(sys.argv[1], "a", buffering=1)
     def write(topic, **values):
@@ -58,8 +58,8 @@ RECORDER = textwrap.dedent(
         p = m.pose.pose.position
         write("odom", x=p.x, y=p.y, z=p.z)
     ros.rospy.init_node("cuprl_test_recorder")
-    ros.rospy.Subscriber(contract.CMD_VEL_TOPIC, ros.geometry_msgs.Twist, on_cmd)
-    ros.rospy.Subscriber(contract.ODOM_TOPIC, ros.nav_msgs.Odometry, on_odom)
+    ros.rospy.Subscriber(topics.CMD_VEL_TOPIC, ros.geometry_msgs.Twist, on_cmd)
+    ros.rospy.Subscriber(topics.ODOM_TOPIC, ros.nav_msgs.Odometry, on_odom)
     ros.rospy.Subscriber("/cuprl_policy/status", ros.std_msgs.String, lambda m: write("status", data=m.data))
     write("ready")
     ros.rospy.spin()
@@ -223,7 +223,7 @@ def train_and_export(tmp_path: Path, steps: int) -> Path:
     env = dict(os.environ, OMP_NUM_THREADS="1")
     train = [*CUPRL, "train", "--algo", "cuprl", "--world", WORLD, "--preset", "tiny", "--steps", str(steps)]
     subprocess.run([*train, "--out", str(run_dir), "--threads", "1", "--no-progress"], env=env, check=True)
-    from cuprl.export import export_run
+    from cuprl.deploy import export_run
 
     export_run(run_dir, "onnx", model)
     return model
@@ -277,7 +277,7 @@ def test_briefly_trained_policy_closes_the_distance_to_the_goal(ros, tmp_path, c
     # tests/test_learning.py. Measured with the earlier tiny 3000-step run: 8.12 -> 6.49 m in 10 s (not
     # re-measured with this one; the assertion below is unchanged).
     def model() -> Path:
-        from cuprl.export import export_run
+        from cuprl.deploy import export_run
 
         if TRAINED_POLICY:
             return Path(TRAINED_POLICY)

@@ -13,7 +13,7 @@ import torch
 from cuprl.cli import main
 from cuprl.envs.huauv_nav import HUAUVNavVectorEnv
 from cuprl.errors import ConfigError
-from cuprl.ros import _rospy, contract
+from cuprl.ros import _rospy, contract, topics
 from cuprl.ros.contract import (
     BAD_ACTION,
     GOAL_REACHED,
@@ -354,4 +354,4 @@ def test_ros_commands_have_help(command, capsys):
         main([command, "--help"])
     assert exc.value.code == 0
     out = capsys.readouterr().out
-    assert "usage: cuprl" in out and contract.CMD_VEL_TOPIC.split("/")[-1] in out
+    assert "usage: cuprl" in out and topics.CMD_VEL_TOPIC.split("/")[-1] in out

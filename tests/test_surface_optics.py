@@ -16,6 +16,7 @@ from cuprl.sim.camera import _LOOKS, Camera, CameraConfig, _Looks, _split, body_
 from cuprl.sim.randomization import RandomizationConfig
 from cuprl.sim.shading import Lighting
 from cuprl.sim.simulator import SimConfig, Simulator
+from cuprl.sim.water import water_type
 from cuprl.sim.world import load_world
 
 HIDDEN_GOAL = (0.0, 0.0, -50.0)  # below the floor: the marker never shows
@@ -139,7 +140,7 @@ def test_a_flat_grey_wall_under_water_has_the_formula_color(plain_world):
     world = plain_world()
     cfg = CameraConfig(width_px=11, height_px=11, water="coastal")
     frames = render(Camera.for_world(world, cfg), [(0.0, 0.0, -0.6)])  # facing the +x wall, 4.9 m away
-    water, light = optics.water_type("coastal"), cfg.lighting
+    water, light = water_type("coastal"), cfg.lighting
     sun_w, transmittance = optics.sun_below_surface(tuple(torch.tensor([v]) for v in light.sun_direction))
     cos_sun = max(0.0, -float(sun_w[0]))  # the wall faces -x
     for c in range(3):

@@ -165,7 +165,7 @@ def test_scenario_evaluation_is_logged_and_the_best_checkpoint_kept(tmp_path):
 
 
 def test_bench_train_reports_rates_and_phase_shares():
-    from cuprl.train.bench import PHASES, bench_train
+    from cuprl.bench.training import PHASES, bench_train
 
     r = bench_train("sac", "tiny", seconds=1.0, sets=TINY, world="empty", device="cpu")
     assert r["env_steps"] > 0 and r["env_steps_per_s"] > 0 and r["updates_per_s"] > 0

@@ -20,7 +20,6 @@ and steers through the nearest gap in the depth image that is wide enough for th
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import shutil
@@ -32,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from cuprl.errors import ConfigError
+from cuprl.sim.world import SCENARIOS
 
 # Controller gains and margins (ours): hand-tuned on `pool4` air-water, where they arrive for seeds 0-2
 # with both dynamics models; the same pilot collides or times out on most pool4-test / maze runs.
@@ -171,7 +171,6 @@ DEMO_SETS = ("schedule.eval_every_steps=4000", "schedule.checkpoint_every_steps=
 8000)."""
 OWNED, MANIFEST = ("run", "baseline", "report"), "demo.json"
 """The entries of ``--out`` the demo writes; a rerun replaces those its ``demo.json`` lists."""
-SCENARIOS = ("air-water", "water-air")
 RATES = ("episodes", "success_pct", "collision_pct", "timeout_pct", "final_distance_m")
 """The summary keys ``demo.json`` keeps per policy and scenario."""
 SHOWN_VIEWS = ("topdown.png", "air.png", "water.png")
@@ -394,71 +393,3 @@ def _sentence(scenario: str, s: dict) -> str:
         f"collided in {c['collision']} and ran out of time in {c['timeout']}; the median episode ended "
         f"{s['final_distance_m']['median']:.2f} m from the goal, which starts {away_m:.2f} m away."
     )
-
-
-# ---------------------------------------------------------------------- command line
-HELP = "train a small CUPRL agent, test it beside a scripted pilot, write a report with GIFs"
-DESCRIPTION = (
-    f"The demo (about 5-10 minutes on a 2-core CPU): train cuprl with the {PRESET} preset on {WORLD} for "
-    "--steps (a multiple of its 16 envs), "
-    "evaluate it in both scenarios (--episodes each; a GIF of one episode per scenario, the camera beside "
-    "a top view), evaluate the hand-written ScriptedPilot on the same episodes, and write "
-    "OUT/report/report.md (summary, GIFs, the pilot beside the agent, world views, then `cuprl report`'s "
-    "training curves, tables and trajectories). OUT/run is the run directory with its evaluations. A rerun "
-    f"replaces what an earlier demo wrote in OUT (listed in OUT/{MANIFEST}) and touches nothing else."
-)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``cuprl demo``'s arguments."""
-    from cuprl.argtypes import positive_int
-
-    parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})")
-    parser.add_argument(
-        "--steps", type=positive_int, default=DEFAULT_STEPS, help=f"training steps (default {DEFAULT_STEPS})"
-    )
-    parser.add_argument(
-        "--episodes",
-        type=positive_int,
-        default=DEFAULT_EPISODES,
-        help=f"per scenario (default {DEFAULT_EPISODES})",
-    )
-    parser.add_argument(
-        "--seed", type=int, default=0, help="training seed; test episode i: SEED + i (default 0)"
-    )
-    parser.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto", help="default: auto")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="set a leaf of the run's configuration tree, as in `cuprl train` (e.g. agent.hidden_dim=64); "
-        "repeatable",
-    )
-    # One thread: on the project's 2-core CPU with another process running, 400 tiny training steps took
-    # 12 s on one thread and 291 s on two (measured); these batches are too small to be worth splitting.
-    parser.add_argument(
-        "--threads", type=int, default=1, help="torch CPU threads; 0 keeps torch's default (default 1)"
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no training progress bar on stderr")
-    parser.set_defaults(func=run)
-
-
-def run(args: argparse.Namespace) -> int:
-    """``cuprl demo``: run it, print each stage, and last where the report is."""
-    from cuprl.cli import _torch_threads
-
-    with _torch_threads(args.threads):
-        done = run_demo(
-            args.out,
-            steps=args.steps,
-            episodes=args.episodes,
-            seed=args.seed,
-            device=args.device,
-            overrides=args.set,
-            progress=not args.no_progress,
-            log=lambda text: print(text, flush=True),
-        )
-    print(f"done in {done['total_s']:.0f} s; run directory: {done['run']}")
-    print(f"report: {done['report']}")
-    return 0

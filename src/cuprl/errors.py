@@ -21,3 +21,15 @@ class ActionError(CuprlError, ValueError):
 
 class CheckpointError(CuprlError, RuntimeError):
     """A checkpoint is missing, corrupt, or from an incompatible configuration."""
+
+
+class ShapeError(CuprlError, ValueError):
+    """A tensor or array handed across the sim / env / replay / agent contract has a wrong shape or dtype."""
+
+
+class ReplayError(CuprlError, RuntimeError):
+    """The replay buffer was asked for what it does not hold (too few transitions, invalid indices)."""
+
+
+class EpisodeError(CuprlError, RuntimeError):
+    """An episode ended in a way the env's contract does not allow (an internal error: please report it)."""

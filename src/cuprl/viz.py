@@ -17,6 +17,7 @@ import numpy as np
 import torch
 from PIL import Image, ImageDraw, ImageFont
 
+from cuprl.errors import ConfigError
 from cuprl.sim.geometry import SceneGeometry
 
 START_COLOR = (40, 170, 60)
@@ -266,7 +267,7 @@ def save_gif(frames: Sequence[Image.Image | np.ndarray], path: str | Path, durat
         ValueError: if ``frames`` is empty.
     """
     if not frames:
-        raise ValueError("save_gif needs at least one frame")
+        raise ConfigError("save_gif needs at least one frame")
     images = [f if isinstance(f, Image.Image) else Image.fromarray(np.asarray(f)) for f in frames]
     # One adaptive palette per frame keeps the water's blue-greens; GIF allows 256 colors a frame.
     images = [im.convert("RGB").quantize(colors=255, method=Image.Quantize.MEDIANCUT) for im in images]
@@ -449,7 +450,7 @@ def world_sheet(worlds, image_size: int = 100, scale: int = 2, water: str = "def
     """
     worlds = list(worlds)
     if not worlds:
-        raise ValueError("world_sheet needs at least one world")
+        raise ConfigError("world_sheet needs at least one world")
     cells, views = [], [standard_views(w) for w in worlds]
     for world, world_views in zip(worlds, views):
         camera = _camera(world, image_size, water)
@@ -470,7 +471,7 @@ def water_sheet(world, waters: Sequence[str], image_size: int = 100, scale: int 
 
     Args:
         world: a :class:`cuprl.sim.world.World`.
-        waters: preset names (:data:`cuprl.sim.optics.WATER_PRESETS`), one row each, top to bottom.
+        waters: preset names (:data:`cuprl.sim.water.WATER_PRESETS`), one row each, top to bottom.
         image_size: camera pixels, square.
 
     Returns:
@@ -478,7 +479,7 @@ def water_sheet(world, waters: Sequence[str], image_size: int = 100, scale: int 
     """
     waters = list(waters)
     if not waters:
-        raise ValueError("water_sheet needs at least one water preset")
+        raise ConfigError("water_sheet needs at least one water preset")
     views = [v for v in standard_views(world) if v[0] in WATER_VIEWS]
     size = (image_size * scale, image_size * scale)
     cells = []

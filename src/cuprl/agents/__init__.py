@@ -1,11 +1,26 @@
 """The agents (SPEC §7): one SAC core; CUPRL and the baselines are configurations of it."""
 
-from cuprl.agents.bench import SyntheticBatch, benchmark_update, synthetic_batch
-from cuprl.agents.config import ALGORITHMS, AgentConfig, algorithm_config
-from cuprl.agents.contrastive import ContrastiveHead, center_crop, contrastive_logits, crop, random_crop
-from cuprl.agents.networks import Actor, Critic, IdentityEncoder, PixelEncoder
-from cuprl.agents.sac import Agent, critic_loss
+from cuprl._lazy import lazy_exports
 
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "ALGORITHMS": "cuprl.agents.config",
+        "AgentConfig": "cuprl.agents.config",
+        "algorithm_config": "cuprl.agents.config",
+        "ContrastiveHead": "cuprl.agents.contrastive",
+        "center_crop": "cuprl.agents.contrastive",
+        "contrastive_logits": "cuprl.agents.contrastive",
+        "crop": "cuprl.agents.contrastive",
+        "random_crop": "cuprl.agents.contrastive",
+        "Actor": "cuprl.agents.networks",
+        "Critic": "cuprl.agents.networks",
+        "IdentityEncoder": "cuprl.agents.networks",
+        "PixelEncoder": "cuprl.agents.networks",
+        "Agent": "cuprl.agents.sac",
+        "critic_loss": "cuprl.agents.sac",
+    },
+)
 __all__ = [
     "ALGORITHMS",
     "Actor",
@@ -15,13 +30,10 @@ __all__ = [
     "Critic",
     "IdentityEncoder",
     "PixelEncoder",
-    "SyntheticBatch",
     "algorithm_config",
-    "benchmark_update",
     "center_crop",
     "contrastive_logits",
     "critic_loss",
     "crop",
     "random_crop",
-    "synthetic_batch",
 ]

@@ -50,6 +50,18 @@ ALGORITHMS: dict[str, dict[str, Any]] = {
     "sac": {"policy_input": "state", "contrastive": "none", "prioritized": False, "crop_size": None},
 }
 _IDENTITY = ("policy_input", "contrastive", "prioritized")  # what makes an algorithm that algorithm
+ALGORITHM_LABELS = {
+    "cuprl": "CUPRL",
+    "depth-cuprl": "Depth-CUPRL",
+    "curl-depth": "CURL (Depth)",
+    "curl": "CURL (Classic)",
+    "sac-cnn-prio": "SAC (CNN prio.)",
+    "sac": "SAC (state)",
+}
+"""Each algorithm's name in the paper's tables (``sac``, ours, is not in them); the registry's order is
+the tables' row order."""
+PAPER_ALGORITHMS = ("cuprl", "depth-cuprl", "curl-depth", "curl", "sac-cnn-prio")
+"""The five algorithms of the paper's Tables 1-2, in its order."""
 
 
 @dataclass(frozen=True)
@@ -230,6 +242,15 @@ class AgentConfig:
         return {"rgb": 3 * self.frame_stack, "depth": self.frame_stack, "state": 0}[self.policy_input]
 
 
+def check_algorithm(name: Any) -> str:
+    """``name`` if it is a registered algorithm; ConfigError with the closest one and the list otherwise."""
+    if name not in ALGORITHMS:
+        close = difflib.get_close_matches(str(name), ALGORITHMS, n=1)
+        hint = f" Did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(f"unknown algorithm {name!r}.{hint} Valid algorithms: {', '.join(ALGORITHMS)}")
+    return name
+
+
 def algorithm_config(name: str, **overrides: Any) -> AgentConfig:
     """The :class:`AgentConfig` of a registered algorithm, with ``overrides`` applied.
 
@@ -237,10 +258,7 @@ def algorithm_config(name: str, **overrides: Any) -> AgentConfig:
         ConfigError: an unknown algorithm (listing the registered ones), an unknown key (listing the valid
             ones), or an override that conflicts with the algorithm (e.g. ``policy_input`` for ``cuprl``).
     """
-    if name not in ALGORITHMS:
-        close = difflib.get_close_matches(str(name), ALGORITHMS, n=1)
-        hint = f" Did you mean '{close[0]}'?" if close else ""
-        raise ConfigError(f"unknown algorithm {name!r}.{hint} Valid algorithms: {', '.join(ALGORITHMS)}")
+    check_algorithm(name)
     fields = {f.name for f in dataclasses.fields(AgentConfig)} - {"algo"}
     for key in overrides:
         if key not in fields:

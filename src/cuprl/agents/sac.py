@@ -66,7 +66,8 @@ from torch import Tensor, nn
 from cuprl.agents.config import AgentConfig
 from cuprl.agents.contrastive import ContrastiveHead, center_crop, crop, crop_offsets, random_crop
 from cuprl.agents.networks import Actor, Critic, IdentityEncoder, PixelEncoder, soft_update, weight_init
-from cuprl.errors import CheckpointError, ConfigError
+from cuprl.envs.spec import ObservationSpec
+from cuprl.errors import CheckpointError, ConfigError, ShapeError
 from cuprl.replay import combine_td_errors
 
 STATE_FORMAT = 1
@@ -137,6 +138,44 @@ class Agent:
         self._build_optimizers()
 
     # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def for_spec(
+        cls,
+        cfg: AgentConfig,
+        spec: ObservationSpec,
+        device: torch.device | str = "cpu",
+        seed: int | None = None,
+    ) -> Agent:
+        """An agent for an env whose observations follow ``spec`` (the env's ``observation_spec``).
+
+        Raises:
+            ConfigError: the observation lacks an input the agent reads, or the agent's image size, frame
+                stack or range beams differ from the observation's (naming both values).
+        """
+        reads = {"rgb": cfg.reads_rgb, "depth": cfg.reads_depth}
+        lacking = [name for name, needed in reads.items() if needed and not getattr(spec, name)]
+        if lacking:
+            raise ConfigError(
+                f"agent {cfg.algo!r} reads {' and '.join(lacking)} but the env's observation has none; make "
+                f"the env render {' and '.join(lacking)}"
+            )
+        if cfg.policy_input != "state" and spec.camera:
+            got = {"image_size": spec.image_hw, "frame_stack": spec.frame_stack}
+            want = {"image_size": (cfg.image_size, cfg.image_size), "frame_stack": cfg.frame_stack}
+            for name in got:
+                if got[name] != want[name]:
+                    raise ConfigError(
+                        f"AgentConfig.{name}={want[name]} but the env's observation has {got[name]}; set the "
+                        "agent from the env (RunConfig derives it)"
+                    )
+        if cfg.policy_input == "state" and cfg.range_beams != spec.range_beams:
+            raise ConfigError(
+                f"AgentConfig.range_beams={cfg.range_beams} but the env's observation has {spec.range_beams} "
+                "range beams; turn the range sensor on or set range_beams to match"
+            )
+        return cls(cfg, spec.pose_dim, spec.action_dim, device, seed)
+
     def _make_encoder(self, in_channels: int) -> nn.Module:
         cfg = self.cfg
         return PixelEncoder(
@@ -245,7 +284,7 @@ class Agent:
 
     def _tensor(self, x: Any, name: str) -> Tensor:
         if x is None:
-            raise ValueError(
+            raise ShapeError(
                 f"the observation or batch has no '{name}' (policy_input={self.cfg.policy_input!r})"
             )
         return torch.as_tensor(x, device=self.device)
@@ -260,7 +299,7 @@ class Agent:
         key = f"next_{kind}" if next_obs else kind
         x = self._tensor(_get(source, key), key)
         if kind == "ranges" and (x.dim() != 2 or x.shape[1] != self.cfg.range_beams):
-            raise ValueError(
+            raise ShapeError(
                 f"'{key}' has shape {tuple(x.shape)}; this agent expects (B, {self.cfg.range_beams}) "
                 "(AgentConfig.range_beams, the env's range-sensor beams)"
             )

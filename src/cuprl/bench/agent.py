@@ -1,7 +1,7 @@
 """Agent benchmark (SPEC §10): the cost of one update against one encoder forward + backward.
 
 ``benchmark_update`` is what ``cuprl bench agent`` reports; ``synthetic_batch`` builds the random batch
-it times (also used by the tests). Replay sampling is not timed here (``cuprl.replay.bench`` does it).
+it times (also used by the tests). Replay sampling is not timed here (:mod:`cuprl.bench.replay` does it).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from torch import Tensor
 
 from cuprl.agents.config import ALGORITHMS, AgentConfig, algorithm_config
 from cuprl.agents.sac import Agent
-from cuprl.bench import sync_device
+from cuprl.bench.machine import sync_device
 
 
 @dataclass(frozen=True)
@@ -151,4 +151,53 @@ def benchmark_update(
         "encoder_pass_s": pass_s,
         "ratio": None if pass_s is None else update_s / pass_s,
         "device": describe_device(dev),
+    }
+
+
+def bench_agent(
+    algo: str = "cuprl",
+    batch_size: int = 170,
+    image_size: int = 100,
+    capacity: int = 100_000,
+    device: str = "auto",
+    repeats: int = 4,
+) -> dict[str, Any]:
+    """``cuprl bench agent``: :func:`benchmark_update` and the replay's sampling (:mod:`cuprl.bench.replay`).
+
+    Returns:
+        ``update_s``, ``encoder_pass_s``, ``update_to_encoder_pass``, ``sample_ms``,
+        ``bytes_per_transition``, the settings, ``device`` and ``machine``.
+    """
+    from cuprl.bench.machine import machine_info
+    from cuprl.bench.replay import benchmark_sample
+    from cuprl.envs.huauv_nav import resolve_device
+    from cuprl.replay import ReplayConfig
+
+    dev = resolve_device(device)
+    agent_cfg = algorithm_config(algo)
+    update = benchmark_update(algo, batch_size, image_size, dev, repeats=repeats)
+    replay_cfg = ReplayConfig(
+        capacity=capacity,
+        prioritized=agent_cfg.prioritized,
+        store_rgb=agent_cfg.reads_rgb,
+        store_depth=agent_cfg.reads_depth,
+    )
+    ranges = agent_cfg.range_beams if agent_cfg.policy_input == "state" else 0
+    sample = benchmark_sample(
+        replay_cfg, (image_size, image_size), batch_size, device=dev, repeats=repeats * 5, ranges_dim=ranges
+    )
+    return {
+        "benchmark": "agent",
+        "algo": algo,
+        "batch_size": batch_size,
+        "image_size": image_size,
+        "update_s": update["update_s"],
+        "encoder_pass_s": update["encoder_pass_s"],
+        "update_to_encoder_pass": update["ratio"],
+        "sample_ms": sample["sample_ms"],
+        "bytes_per_transition": sample["bytes_per_transition"],
+        "replay_capacity": capacity,
+        "prioritized": agent_cfg.prioritized,
+        "device": str(dev),
+        "machine": machine_info(dev),
     }

@@ -8,11 +8,11 @@ how many env steps that was, so per-step costs can be compared across presets.
 
 from __future__ import annotations
 
-import datetime
 import time
 from typing import Any
 
-from cuprl.evaluate.episodes import DEFAULT_BATCH, check_count, evaluate
+from cuprl.evaluate.episodes import check_count, evaluate
+from cuprl.evaluate.protocol import DEFAULT_BATCH
 from cuprl.evaluate.run import env_options
 
 
@@ -38,11 +38,11 @@ def bench_eval(
     Returns:
         A JSON-ready dict: ``time_s`` (wall clock of the episodes), ``episodes_per_s``, ``env_steps``
         (sum of episode lengths), ``env_steps_per_s``, ``counts`` (success / collision / timeout),
-        ``mean_steps``, the settings, ``machine`` (:func:`cuprl.bench.machine_info` plus
+        ``mean_steps``, the settings, ``machine`` (:func:`cuprl.bench.machine.machine_info` plus
         ``other_cpu_load_cores`` during the run) and ``timestamp``.
     """
     from cuprl.agents import Agent
-    from cuprl.bench import cpu_snapshot, machine_info, other_load_cores, sync_device
+    from cuprl.bench.machine import cpu_snapshot, machine_info, other_load_cores, sync_device, utc_timestamp
     from cuprl.envs.huauv_nav import resolve_device
     from cuprl.train import make_config
 
@@ -95,5 +95,5 @@ def bench_eval(
         "counts": {name: results.count(name) for name in ("success", "collision", "timeout")},
         "device": str(dev),
         "machine": machine,
-        "timestamp": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "timestamp": utc_timestamp(),
     }

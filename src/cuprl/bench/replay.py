@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-from cuprl.bench import sync_device
+from cuprl.bench.machine import sync_device
 from cuprl.config import replace
 from cuprl.replay.buffer import ReplayBuffer, ReplayConfig
 from cuprl.replay.sampler import combine_td_errors

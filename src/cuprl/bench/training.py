@@ -9,7 +9,6 @@ charges wall time to: ``env_step``, ``act``, ``replay_add`` (the store and the e
 
 from __future__ import annotations
 
-import datetime
 import tempfile
 import time
 from collections.abc import Sequence
@@ -44,7 +43,7 @@ def bench_train(
     Raises:
         ConfigError: a bad setting, or ``seconds`` not > 0.
     """
-    from cuprl.bench import cpu_snapshot, machine_info, other_load_cores
+    from cuprl.bench.machine import cpu_snapshot, machine_info, other_load_cores, utc_timestamp
     from cuprl.envs.huauv_nav import resolve_device
     from cuprl.train.config import make_config, with_steps
     from cuprl.train.loop import PhaseTimer, train
@@ -100,7 +99,7 @@ def bench_train(
         "shares": {name: value / wall for name, value in spent.items()},
         "device": str(dev),
         "machine": {**machine_info(dev), "other_cpu_load_cores": mark["load"]},
-        "timestamp": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "timestamp": utc_timestamp(),
     }
 
 

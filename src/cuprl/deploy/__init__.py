@@ -5,19 +5,35 @@
 - :mod:`cuprl.deploy.runtime`: :func:`load_policy` → :class:`ExportedPolicy` (numpy in, numpy out);
 - :mod:`cuprl.deploy.parity`: :func:`check_export`, exported vs PyTorch actions on recorded observations.
 
-The command is ``cuprl export`` (:mod:`cuprl.export`, which also re-exports this API).
+The command is ``cuprl export`` (:mod:`cuprl.commands.export`).
 """
 
-from cuprl.deploy.graph import FORMATS, PolicyGraph, export_run
-from cuprl.deploy.metadata import POSE_COMPONENTS, command_bounds, policy_metadata
-from cuprl.deploy.parity import check_export, record_observations
-from cuprl.deploy.runtime import ExportedPolicy, ExportError, ParityError, load_policy
+from cuprl._lazy import lazy_exports
 
+FORMATS = ("onnx", "torchscript")
+"""The policy file formats :func:`export_run` writes and :func:`load_policy` reads."""
+
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "PolicyGraph": "cuprl.deploy.graph",
+        "export_run": "cuprl.deploy.graph",
+        "POSE_COMPONENTS": "cuprl.deploy.metadata",
+        "command_bounds": "cuprl.deploy.metadata",
+        "policy_metadata": "cuprl.deploy.metadata",
+        "check_export": "cuprl.deploy.parity",
+        "record_observations": "cuprl.deploy.parity",
+        "ExportedPolicy": "cuprl.deploy.runtime",
+        "ExportError": "cuprl.deploy.runtime",
+        "ParityError": "cuprl.deploy.runtime",
+        "load_policy": "cuprl.deploy.runtime",
+    },
+)
 __all__ = [
-    "FORMATS",
-    "POSE_COMPONENTS",
     "ExportError",
     "ExportedPolicy",
+    "FORMATS",
+    "POSE_COMPONENTS",
     "ParityError",
     "PolicyGraph",
     "check_export",

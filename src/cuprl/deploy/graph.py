@@ -31,13 +31,13 @@ import torch
 from torch import Tensor, nn
 
 from cuprl.agents.contrastive import center_crop
+from cuprl.deploy import FORMATS
 from cuprl.deploy.metadata import OUTPUT_NAMES, policy_metadata
 from cuprl.deploy.runtime import INSTALL_HINT, METADATA_FILE, METADATA_KEY, jit_quiet
 from cuprl.errors import ConfigError
 from cuprl.files import atomic_path
 from cuprl.sim.dynamics import CommandLimits, action_to_command
 
-FORMATS = ("onnx", "torchscript")
 ONNX_OPSET = 20
 
 

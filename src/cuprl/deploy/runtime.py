@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from cuprl.errors import ActionError, ConfigError, CuprlError
+from cuprl.threads import torch_threads
 
 METADATA_KEY = "cuprl"
 """ONNX ``metadata_props`` key holding the metadata JSON."""
@@ -180,14 +181,8 @@ def _load_torchscript(path: Path, num_threads: int | None) -> ExportedPolicy:
     meta = _parse_metadata(extra[METADATA_FILE], path, f"extra file {METADATA_FILE}")
 
     def run(image: np.ndarray, pose: np.ndarray) -> np.ndarray:
-        threads = torch.get_num_threads()
-        if num_threads is not None:
-            torch.set_num_threads(num_threads)
-        try:
-            with torch.no_grad():
-                action, _ = module(torch.from_numpy(image), torch.from_numpy(pose))
-        finally:
-            torch.set_num_threads(threads)
+        with torch_threads(num_threads), torch.no_grad():
+            action, _ = module(torch.from_numpy(image), torch.from_numpy(pose))
         return action.numpy()
 
     return ExportedPolicy(path, "torchscript", meta, run)

@@ -15,7 +15,9 @@ horizontal range sensor in metres (SPEC §4, ref code; bounds and beam count fro
 :class:`~cuprl.sim.range_sensor.RangeSensorConfig`), beam 0 furthest right (-135 deg), the last furthest
 left (+135 deg); obstacles and walls only, never the water surface. With ``camera=False`` the ``rgb``
 and ``depth`` keys are absent (nothing is rendered): ``range_sensor=True, camera=False`` gives
-``Dict(pose, ranges)``, the observation of the state-based ``sac`` baseline.
+``Dict(pose, ranges)``, the observation of the state-based ``sac`` baseline. Both envs publish the
+layout as ``observation_spec`` (:class:`~cuprl.envs.spec.ObservationSpec`), which the replay buffer
+and the agent are built from.
 
 ## Action space
 ``Box(-1, 1, (3,), float32)``: [forward speed, yaw rate, vertical speed], mapped to
@@ -27,7 +29,9 @@ Paper eq. 3: +1 on arrival (d_t < 0.4 m), -1 on collision, else 0.1 * (d_{t-1} -
 ## Episode end
 Terminated on collision (closer than 0.62 m to an obstacle or wall, z < -1.1 or z > 4.8), or, in
 scenario episodes, on arrival. In training episodes the goal respawns on arrival. Truncated after
-``max_episode_steps`` (1000). The vector env autoresets on the next step (Gymnasium's NEXT_STEP mode).
+``max_episode_steps`` (1000). The vector env autoresets on the next step (Gymnasium's NEXT_STEP mode)
+unless made with ``autoreset=False``; the single env never does (call ``reset``). ``reset`` takes no
+``options``: a non-empty one is a ConfigError.
 
 ## Info
 ``position`` (N, 3), ``goal`` (N, 3), ``medium`` ("air"/"water"), ``distance``, ``min_obstacle_distance``
@@ -62,6 +66,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from torch import Tensor
 
+from cuprl.envs.spec import ObservationSpec
 from cuprl.errors import ActionError, ConfigError
 from cuprl.sim.simulator import SimConfig, SimState, Simulator, StepResult
 from cuprl.sim.task import EVENT_NAMES, pose_bounds
@@ -198,6 +203,7 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         render_mode: str | None = None,
         config: SimConfig | None = None,
         frame_stack: int | None = None,
+        autoreset: bool = True,
         **shortcuts: Any,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
@@ -218,21 +224,32 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         self.num_envs = num_envs
         self.frame_stack = frame_stack
         self.render_mode = render_mode
+        self.autoreset = _flag("autoreset", autoreset)
         cam, task_cfg, ranges = self.sim_config.camera, self.sim_config.task, self.sim_config.range_sensor
-        h, w, k = cam.height_px, cam.width_px, frame_stack
-        obs_spaces: dict[str, spaces.Space] = {}
-        if self.sim_config.camera_enabled:
-            if cam.render_rgb:
-                obs_spaces["rgb"] = spaces.Box(0, 255, (3 * k, h, w), np.uint8)
-            if cam.render_depth:
-                obs_spaces["depth"] = spaces.Box(0, 255, (k, h, w), np.uint8)
-        obs_spaces["pose"] = spaces.Box(
-            *map(np.float32, pose_bounds(task_cfg.pose, self.sim.geometry.half_width_m))
+        pose_low, pose_high = map(np.float32, pose_bounds(task_cfg.pose, self.sim.geometry.half_width_m))
+        camera = self.sim_config.camera_enabled
+        spec = ObservationSpec(
+            frame_stack=frame_stack,
+            height_px=cam.height_px if camera else 0,
+            width_px=cam.width_px if camera else 0,
+            rgb=camera and cam.render_rgb,
+            depth=camera and cam.render_depth,
+            pose_dim=len(pose_low),
+            range_beams=ranges.beams if ranges.enabled else 0,
+            action_dim=3,
         )
-        if ranges.enabled:
-            obs_spaces["ranges"] = spaces.Box(ranges.min_m, ranges.max_m, (ranges.beams,), np.float32)
+        self.observation_spec = spec
+        h, w = spec.image_hw
+        obs_spaces: dict[str, spaces.Space] = {}
+        if spec.rgb:
+            obs_spaces["rgb"] = spaces.Box(0, 255, (spec.rgb_channels, h, w), np.uint8)
+        if spec.depth:
+            obs_spaces["depth"] = spaces.Box(0, 255, (spec.depth_channels, h, w), np.uint8)
+        obs_spaces["pose"] = spaces.Box(pose_low, pose_high)
+        if spec.range_beams:
+            obs_spaces["ranges"] = spaces.Box(ranges.min_m, ranges.max_m, (spec.range_beams,), np.float32)
         self.single_observation_space = spaces.Dict(obs_spaces)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (spec.action_dim,), np.float32)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, num_envs)
         self._state: SimState | None = None
@@ -264,7 +281,8 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         actions = torch.as_tensor(actions, dtype=torch.float32, device=self.device)
         self._state, res = self.sim.step(self._state, actions, self._needs_reset)
-        self._needs_reset = res.terminated | res.truncated
+        ended = res.terminated | res.truncated
+        self._needs_reset = ended if self.autoreset else torch.zeros_like(ended)
         return self._record(res), res.reward, res.terminated, res.truncated, self._info(res)
 
     def reseed_rows(self, mask: Tensor | np.ndarray, seeds: Tensor | np.ndarray) -> None:
@@ -288,6 +306,7 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        _no_options(options)
         obs, info = self.reset_tensor(seed)
         return self._to_numpy(obs), info
 
@@ -354,8 +373,10 @@ class HUAUVNavEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        self._vec = HUAUVNavVectorEnv(num_envs=1, render_mode=render_mode, **kwargs)
+        # A single env is reset by its user, never autoreset.
+        self._vec = HUAUVNavVectorEnv(num_envs=1, render_mode=render_mode, autoreset=False, **kwargs)
         self.render_mode = render_mode
+        self.observation_spec = self._vec.observation_spec
         self.observation_space = self._vec.single_observation_space
         self.action_space = self._vec.single_action_space
 
@@ -364,6 +385,7 @@ class HUAUVNavEnv(gymnasium.Env):
         return self._vec.sim
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        _no_options(options)
         super().reset(seed=seed)
         obs, info = self._vec.reset(seed=seed)
         return _first(obs), _first(info)
@@ -375,13 +397,20 @@ class HUAUVNavEnv(gymnasium.Env):
                 f"action must have shape (3,) (forward, yaw rate, vertical); got {action.shape}"
             )
         action = action[None]
-        # A single env is reset by its user, never autoreset.
-        self._vec._needs_reset[:] = False
         obs, reward, terminated, truncated, info = self._vec.step(action)
         return _first(obs), float(reward[0]), bool(terminated[0]), bool(truncated[0]), _first(info)
 
     def render(self):
         return self._vec.render()
+
+
+def _no_options(options: dict[str, Any] | None) -> None:
+    """Refuse reset options: everything an episode depends on is set at construction (issue 13)."""
+    if options:
+        raise ConfigError(
+            f"reset(options={options!r}): HUAUVNav takes no reset options; set world, scenario and the "
+            "rest when making the env (e.g. gymnasium.make('cuprl/HUAUVNav-v0', scenario='air-water'))"
+        )
 
 
 def _numpy(t: Tensor) -> np.ndarray:

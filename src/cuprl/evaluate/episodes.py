@@ -19,15 +19,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from cuprl.errors import ConfigError
-
-OUTCOMES = ("success", "collision", "timeout")
-"""Episode outcomes, from the env's last event: arrived, collided, timeout."""
-_OUTCOME_OF_EVENT = {"arrived": "success", "collided": "collision", "timeout": "timeout"}
-SCENARIOS = ("air-water", "water-air")
-DEFAULT_BATCH = 128
-"""Env rows stepping together (ours): two of the camera's 64-view chunks (``CameraConfig.chunk_envs``), so
-a compiled renderer sees one shape; on the 2-core CPU throughput is flat beyond N ~ 64, raise it on a GPU."""
+from cuprl.errors import ConfigError, EpisodeError
+from cuprl.evaluate.protocol import DEFAULT_BATCH, OUTCOME_OF_EVENT
+from cuprl.sim.world import SCENARIOS
 
 Policy = Callable[[Any], Tensor]
 """``policy(obs: TensorObs) -> (B, 3)`` actions in [-1, 1] (a tensor or array), one row per env row."""
@@ -165,7 +159,8 @@ def evaluate(
     try:
         t0 = time.perf_counter()
         with torch.no_grad():
-            arrays, frames = _run(env, policy, episodes, seed, max_steps, record)
+            arrays, frames = run_episodes(env, policy, episodes, seed, max_steps, record)
+            arrays.pop("arrivals")  # a scenario episode ends at its arrival: success says it
         time_s = time.perf_counter() - t0
     finally:
         env.close()
@@ -185,12 +180,29 @@ def evaluate(
     )
 
 
-def _run(env, policy: Policy, episodes: int, seed: int, max_steps: int, record: int):
-    """The batched loop; returns the per-episode arrays and the recorded frames."""
+def run_episodes(
+    env, policy: Policy, episodes: int, seed: int, max_steps: int, record: int = 0
+) -> tuple[dict[str, np.ndarray], dict[int, list[dict[str, Any]]]]:
+    """Run ``episodes`` episodes of ``policy`` on the vector env ``env``, rows kept busy (module docstring).
+
+    The one episode runner: :func:`evaluate` (fixed scenarios, ``cuprl evaluate``) and the training
+    loop's evaluations (random starts, where the goal respawns on arrival) both fly their episodes here.
+
+    Args:
+        env: a :class:`~cuprl.envs.huauv_nav.HUAUVNavVectorEnv` whose episodes last at most ``max_steps``.
+        policy: see :data:`Policy`. episodes: E >= 1. seed: episode i uses reset seed ``seed + i``.
+        record: keep camera frames of the first ``record`` episodes.
+
+    Returns:
+        The per-episode arrays ``outcome`` (E,) str, ``steps`` (E,) int64, ``final_distance_m`` (E,),
+        ``returns`` (E,) float64, ``arrivals`` (E,) int64 (goals reached), ``positions`` (E, T + 1, 3)
+        float32 m (NaN after the end); and the recorded frames by episode.
+    """
     n = env.num_envs
     positions = np.full((episodes, max_steps + 1, 3), np.nan, dtype=np.float32)
     steps = np.zeros(episodes, dtype=np.int64)
     returns = np.zeros(episodes, dtype=np.float64)
+    arrivals = np.zeros(episodes, dtype=np.int64)
     final = np.full(episodes, np.nan, dtype=np.float64)
     outcome = np.empty(episodes, dtype=object)
     frames: dict[int, list[dict[str, Any]]] = {i: [] for i in range(record)}
@@ -216,13 +228,14 @@ def _run(env, policy: Policy, episodes: int, seed: int, max_steps: int, record: 
         steps[ep] += 1
         positions[ep, steps[ep]] = info["position"][rows]
         returns[ep] += reward.cpu().numpy().astype(np.float64)[rows]
+        arrivals[ep] += info["event"][rows] == "arrived"
         _record(frames, obs, info, row_episode, stepped, pose_mode)
         ended = np.flatnonzero(stepped & done)
         for row in ended:
             event = str(info["event"][row])
-            if event not in _OUTCOME_OF_EVENT:
-                raise RuntimeError(f"episode {row_episode[row]} ended with event {event!r}")
-            outcome[row_episode[row]] = _OUTCOME_OF_EVENT[event]
+            if event not in OUTCOME_OF_EVENT:
+                raise EpisodeError(f"episode {row_episode[row]} ended with event {event!r}")
+            outcome[row_episode[row]] = OUTCOME_OF_EVENT[event]
             final[row_episode[row]] = float(info["distance"][row])
         row_episode[ended] = -1  # frozen: the vector env autoresets them next step, which is ignored
         refill = ended[: max(0, episodes - next_episode)]
@@ -232,7 +245,7 @@ def _run(env, policy: Policy, episodes: int, seed: int, max_steps: int, record: 
             env.reseed_rows(torch.as_tensor(pending), torch.as_tensor(seed + np.maximum(row_episode, 0)))
             next_episode += refill.size
     arrays = {"outcome": outcome.astype(str), "steps": steps, "final_distance_m": final, "returns": returns}
-    return {**arrays, "positions": positions}, frames
+    return {**arrays, "arrivals": arrivals, "positions": positions}, frames
 
 
 def _record(frames, obs, info, row_episode, rows_mask, pose_mode: str) -> None:

@@ -23,12 +23,16 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cuprl.evaluate.episodes import OUTCOMES, EpisodeResults
+from cuprl.errors import ConfigError
+from cuprl.evaluate.protocol import OUTCOMES
 from cuprl.files import write_atomic
+
+if TYPE_CHECKING:
+    from cuprl.evaluate.episodes import EpisodeResults
 
 SUMMARY_FILE, EPISODES_FILE, TRAJECTORIES_FILE, VIDEO_DIR = (
     "summary.json",
@@ -60,7 +64,7 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     (e.g. 1000 of 1000 gives [99.62, 100]).
     """
     if n < 1:
-        raise ValueError(f"wilson_interval needs n >= 1 trials, got {n}")
+        raise ConfigError(f"wilson_interval needs n >= 1 trials, got {n}")
     p = successes / n
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom

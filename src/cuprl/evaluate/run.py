@@ -30,16 +30,15 @@ import torch
 
 from cuprl.errors import CheckpointError, ConfigError
 from cuprl.evaluate.episodes import (
-    DEFAULT_BATCH,
-    SCENARIOS,
     EpisodeResults,
     check_count,
     check_scenario,
     evaluate,
 )
 from cuprl.evaluate.outputs import SUMMARY_FILE, VIDEO_DIR, summary_text, write_results
-
-DEFAULT_EPISODES = 1000
+from cuprl.evaluate.protocol import DEFAULT_BATCH, DEFAULT_EPISODES
+from cuprl.sim.world import SCENARIOS
+from cuprl.train.rundir import EVAL_DIR
 
 
 @dataclass
@@ -179,7 +178,7 @@ def evaluate_run(
 
     done = []
     for name in scenarios:
-        target = Path(out) if out is not None else run / "eval" / f"{loaded.name}_{name}"
+        target = Path(out) if out is not None else run / EVAL_DIR / f"{loaded.name}_{name}"
         if log is not None:
             log(f"evaluating {cfg.algo} (step {step}) on {loaded.name} {name}: {episodes} episodes ...")
         results = evaluate(

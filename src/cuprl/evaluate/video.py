@@ -10,13 +10,15 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from PIL import Image
 
-from cuprl import viz
 from cuprl.errors import ConfigError
-from cuprl.evaluate.episodes import EpisodeResults
+
+if TYPE_CHECKING:
+    from cuprl.evaluate.episodes import EpisodeResults
 
 VIDEO_FORMATS = ("gif", "mp4")
 FRAME_MS = 100
@@ -36,6 +38,8 @@ def episode_frames(
         raise ConfigError(
             f"episode {episode} has no recorded frames; run evaluate(..., record={episode + 1}) or more"
         )
+    from cuprl import viz
+
     backgrounds = {
         "air": viz.top_view(geometry, map_size_px, z_m=1.0),
         "water": viz.top_view(geometry, map_size_px, z_m=-0.5),
@@ -83,6 +87,8 @@ def save_video(frames: Sequence[Image.Image], path: str | os.PathLike, fmt: str 
     check_video_format(fmt)
     path = Path(path)
     if fmt == "gif":
+        from cuprl import viz
+
         return viz.save_gif(frames, path, duration_ms=FRAME_MS)
     import imageio.v2 as imageio
 

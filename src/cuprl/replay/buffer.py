@@ -33,7 +33,8 @@ import torch
 from torch import Tensor
 
 from cuprl.config import check_positive
-from cuprl.errors import CheckpointError, ConfigError
+from cuprl.envs.spec import ObservationSpec
+from cuprl.errors import CheckpointError, ConfigError, ReplayError, ShapeError
 from cuprl.replay.sampler import PrioritizedSampler, UniformSampler
 from cuprl.replay.storage import (
     FrameStorage,
@@ -285,47 +286,56 @@ class ReplayBuffer:
             self.generator.manual_seed(int(seed))
 
     @classmethod
+    def for_spec(
+        cls,
+        cfg: ReplayConfig,
+        spec: ObservationSpec,
+        num_envs: int,
+        device: torch.device | str = "cpu",
+        seed: int | None = None,
+    ) -> ReplayBuffer:
+        """A buffer for ``num_envs`` envs whose observations follow ``spec`` (the env's
+        ``observation_spec``): frames of ``spec.image_hw``, its pose, action and range vectors.
+
+        Raises:
+            ConfigError: ``cfg.frame_stack`` differs from the env's, or ``cfg`` stores images the
+                observation does not hold.
+        """
+        missing = [
+            name
+            for name, store, has in (("rgb", cfg.store_rgb, spec.rgb), ("depth", cfg.store_depth, spec.depth))
+            if store and not has
+        ]
+        if missing:
+            raise ConfigError(
+                f"ReplayConfig stores {' and '.join(missing)} frames but the env's observation has none "
+                f"(its spec: rgb={spec.rgb}, depth={spec.depth}); turn them on in the env or set "
+                + " and ".join(f"store_{m}=False" for m in missing)
+            )
+        if spec.camera and cfg.frame_stack != spec.frame_stack:
+            raise ConfigError(
+                f"ReplayConfig.frame_stack={cfg.frame_stack} but the env stacks {spec.frame_stack} frames; "
+                "set both to the same value"
+            )
+        return cls(
+            cfg,
+            spec.image_hw,
+            spec.pose_dim,
+            spec.action_dim,
+            num_envs,
+            device,
+            seed,
+            ranges_dim=spec.range_beams,
+        )
+
+    @classmethod
     def for_env(
         cls, cfg: ReplayConfig, env: Any, seed: int | None = None, device: torch.device | str | None = None
     ) -> ReplayBuffer:
-        """A buffer shaped for a :class:`~cuprl.envs.huauv_nav.HUAUVNavVectorEnv` (on its device).
-
-        Stores the env's ``ranges`` vector when its observation has one. An env without a camera (no
-        ``rgb`` / ``depth`` in its observation space) gets a buffer of vectors only; its frame stack is
-        not checked, since it stacks nothing.
-
-        Raises:
-            ConfigError: ``cfg.frame_stack`` differs from the env's, or frames to store from an env
-                without a camera.
-        """
+        """:meth:`for_spec` for a :class:`~cuprl.envs.huauv_nav.HUAUVNavVectorEnv`, on its device."""
         base = getattr(env, "unwrapped", env)
-        obs_space = base.single_observation_space
-        keys = set(obs_space.keys())  # (``in`` on a gymnasium Dict tests membership of a sample)
-        if "depth" in keys or "rgb" in keys:
-            k_env, h, w = obs_space["depth"].shape if "depth" in keys else obs_space["rgb"].shape
-            k_env = k_env if "depth" in keys else k_env // 3
-            if k_env != cfg.frame_stack:
-                raise ConfigError(
-                    f"ReplayConfig.frame_stack={cfg.frame_stack} but the env stacks {k_env} frames; set "
-                    "both to the same value"
-                )
-        elif cfg.store_rgb or cfg.store_depth:
-            raise ConfigError(
-                f"ReplayConfig has store_rgb={cfg.store_rgb}, store_depth={cfg.store_depth} but the env "
-                "has no camera (camera=False): set store_rgb=False and store_depth=False"
-            )
-        else:
-            h = w = 0
-        return cls(
-            cfg,
-            (h, w),
-            obs_space["pose"].shape[0],
-            base.single_action_space.shape[0],
-            base.num_envs,
-            device if device is not None else getattr(base, "device", "cpu"),
-            seed,
-            ranges_dim=obs_space["ranges"].shape[0] if "ranges" in keys else 0,
-        )
+        dev = device if device is not None else getattr(base, "device", "cpu")
+        return cls.for_spec(cfg, base.observation_spec, base.num_envs, dev, seed)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -384,12 +394,12 @@ class ReplayBuffer:
                 reset, else the rows that ended on the previous ``add`` (next-step autoreset).
 
         Raises:
-            ValueError: a tensor of the wrong shape, or a first ``add`` that is not a reset.
+            ShapeError: a tensor of the wrong shape. ConfigError: a first ``add`` that is not a reset.
         """
         n, dev = self.num_envs, self.device
         step = (action, reward, terminated, truncated)
         if any(x is None for x in step) and any(x is not None for x in step):
-            raise ValueError(
+            raise ConfigError(
                 "pass action, reward, terminated and truncated together (an env step) or none (a reset)"
             )
         is_reset = action is None
@@ -402,7 +412,7 @@ class ReplayBuffer:
         else:
             start = self._check(episode_start, (n,), "episode_start").to(torch.bool)
         if self.writer.steps == 0 and not bool(start.all()):
-            raise ValueError(
+            raise ConfigError(
                 "the first add() must be the observation of a reset (every row an episode start): call "
                 "add(obs) after env.reset_tensor()"
             )
@@ -433,26 +443,26 @@ class ReplayBuffer:
             if rgb is None and get("rgb") is not None:
                 rgb = torch.as_tensor(get("rgb"))[:, -3:]
             if rgb is None:
-                raise ValueError("store_rgb is on but the observation has no 'rgb_frame' or 'rgb'")
+                raise ShapeError("store_rgb is on but the observation has no 'rgb_frame' or 'rgb'")
             rgb = self._check(rgb, (n, 3, h, w), "rgb frame", torch.uint8)
         if self.cfg.store_depth:
             depth = get("depth_frame")
             if depth is None and get("depth") is not None:
                 depth = torch.as_tensor(get("depth"))[:, -1:]
             if depth is None:
-                raise ValueError("store_depth is on but the observation has no 'depth_frame' or 'depth'")
+                raise ShapeError("store_depth is on but the observation has no 'depth_frame' or 'depth'")
             depth = torch.as_tensor(depth)
             if depth.dim() == 4 and depth.shape[1] == 1:
                 depth = depth[:, 0]
             depth = self._check(depth, (n, h, w), "depth frame", torch.uint8)
         pose = get("pose")
         if pose is None:
-            raise ValueError("the observation has no 'pose'")
+            raise ShapeError("the observation has no 'pose'")
         ranges = None
         if self.ranges_dim:
             ranges = get("ranges")
             if ranges is None:
-                raise ValueError(
+                raise ShapeError(
                     f"this buffer stores {self.ranges_dim} range beams but the observation has no "
                     "'ranges': build the env with range_sensor=True or the buffer with ranges_dim=0"
                 )
@@ -462,9 +472,9 @@ class ReplayBuffer:
     def _check(self, x: Any, shape: tuple[int, ...], name: str, dtype: torch.dtype | None = None) -> Tensor:
         t = torch.as_tensor(x, device=self.device)
         if tuple(t.shape) != shape:
-            raise ValueError(f"{name} has shape {tuple(t.shape)}; this buffer expects {shape}")
+            raise ShapeError(f"{name} has shape {tuple(t.shape)}; this buffer expects {shape}")
         if dtype is not None and t.dtype != dtype:
-            raise ValueError(f"{name} has dtype {t.dtype}; this buffer stores {dtype}")
+            raise ShapeError(f"{name} has dtype {t.dtype}; this buffer stores {dtype}")
         return t
 
     # ------------------------------------------------------------------ reading
@@ -477,12 +487,12 @@ class ReplayBuffer:
                 again on CPU). That earlier batch's images then change: use it only when done with it.
 
         Raises:
-            RuntimeError: the buffer holds no valid transition yet.
+            ReplayError: the buffer holds no valid transition yet.
         """
         if not isinstance(batch_size, int) or batch_size < 1:
-            raise ValueError(f"batch_size={batch_size!r} must be an integer >= 1")
+            raise ConfigError(f"batch_size={batch_size!r} must be an integer >= 1")
         if len(self) == 0:
-            raise RuntimeError(
+            raise ReplayError(
                 "the replay buffer holds no complete transition yet: add a reset and at least one step"
             )
         indices, weights = self.sampler.sample(batch_size, self.generator)
@@ -492,14 +502,14 @@ class ReplayBuffer:
         """The transitions at ``indices`` (B,) int64 flat storage indices (weights 1).
 
         Raises:
-            ValueError: an index is out of range or holds no valid transition.
+            ReplayError: an index is out of range or holds no valid transition.
         """
         indices = torch.as_tensor(indices, dtype=torch.int64, device=self.device).reshape(-1)
         cap = self.sampler.capacity
         if indices.numel() and (int(indices.min()) < 0 or int(indices.max()) >= cap):
-            raise ValueError(f"replay indices must lie in [0, {cap})")
+            raise ReplayError(f"replay indices must lie in [0, {cap})")
         if not bool(self.sampler.valid[indices].all()):
-            raise ValueError("some indices hold no valid transition (episode start, empty or expired)")
+            raise ReplayError("some indices hold no valid transition (episode start, empty or expired)")
         return self._batch(indices, torch.ones(indices.numel(), device=self.device), None)
 
     def _batch(self, indices: Tensor, weights: Tensor, out: ReplayBatch | None) -> ReplayBatch:
@@ -574,7 +584,7 @@ class ReplayBuffer:
         indices = torch.as_tensor(indices, dtype=torch.int64, device=self.device).reshape(-1)
         td_abs = torch.as_tensor(td_abs, device=self.device).reshape(-1)
         if td_abs.numel() != indices.numel():
-            raise ValueError(f"td_abs has {td_abs.numel()} values for {indices.numel()} indices")
+            raise ShapeError(f"td_abs has {td_abs.numel()} values for {indices.numel()} indices")
         if sampled_at is not None and sampled_at < self.writer.steps:
             fresh = self.writer.step_of(indices // self.num_envs) < sampled_at
             indices, td_abs = indices[fresh], td_abs[fresh]

@@ -51,13 +51,11 @@ from typing import Any
 import numpy as np
 
 from cuprl.errors import CuprlError
+from cuprl.evaluate.outputs import EPISODES_FILE, SUMMARY_FILE, TRAJECTORIES_FILE
+from cuprl.evaluate.protocol import OUTCOMES
+from cuprl.sim.world import SCENARIOS
+from cuprl.train.rundir import CONFIG_FILE, EVAL_DIR, METRICS_FILE
 
-CONFIG_FILE, METRICS_FILE, EVAL_DIR = "config.json", "metrics.csv", "eval"
-"""The run directory's names (as ``cuprl.train.rundir`` writes them)."""
-SUMMARY_FILE, EPISODES_FILE, TRAJECTORIES_FILE = "summary.json", "episodes.csv", "trajectories.npz"
-"""An evaluation directory's names (as ``cuprl evaluate`` writes them)."""
-SCENARIOS = ("air-water", "water-air")
-OUTCOMES = ("success", "collision", "timeout")
 EPISODE_COLUMNS = ("episode", "outcome", "steps", "final_distance_m", "path_length_m", "crossings", "return")
 _SUMMARY_NUMBERS = ("episodes", "success_pct", "collision_pct", "timeout_pct")
 _WORLD_SUFFIXES = (".toml", ".yaml", ".yml")

@@ -8,28 +8,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from cuprl.report.runs import SCENARIOS, Pooled, Run
+from cuprl.agents.config import ALGORITHM_LABELS, ALGORITHMS
+from cuprl.report.runs import Pooled, Run
+from cuprl.sim.world import SCENARIOS
 
-ALGO_ORDER = ("cuprl", "depth-cuprl", "curl-depth", "curl", "sac-cnn-prio", "sac")
-"""Row order: the paper's (Tables 1-2), then the state baseline (ours)."""
-ALGO_NAMES = {
-    "cuprl": "CUPRL",
-    "depth-cuprl": "Depth-CUPRL",
-    "curl-depth": "CURL (Depth)",
-    "curl": "CURL (Classic)",
-    "sac-cnn-prio": "SAC (CNN prio.)",
-    "sac": "SAC (state)",
-}
+ALGO_ORDER = tuple(ALGORITHMS)
+"""Row order: the registry's, which is the paper's (Tables 1-2), then the state baseline (ours)."""
+
 IMAGES = {"rgb": "RGB", "depth": "Depth", "state": "State"}
-ALGO_IMAGE = {
-    "cuprl": "rgb",
-    "depth-cuprl": "depth",
-    "curl-depth": "depth",
-    "curl": "rgb",
-    "sac-cnn-prio": "depth",
-    "sac": "state",
-}
-"""The policy's input at test time (CUPRL's depth feeds only the contrastive key encoder in training)."""
 
 PAPER_TABLES: dict[tuple[str, str], dict] = {
     ("pool4", "pool4-test"): {
@@ -59,12 +45,13 @@ PAPER_TABLES: dict[tuple[str, str], dict] = {
 
 
 def algo_name(algo: str) -> str:
-    return ALGO_NAMES.get(algo, algo)
+    return ALGORITHM_LABELS.get(algo, algo)
 
 
 def image_of(algo: str, runs: Sequence[Run] = ()) -> str:
     """The Image column: RGB / Depth / State, from the registry or a custom run's ``agent.policy_input``."""
-    key = ALGO_IMAGE.get(algo) or next((r.policy_input for r in runs if r.policy_input), None)
+    key = ALGORITHMS.get(algo, {}).get("policy_input")
+    key = key or next((r.policy_input for r in runs if r.policy_input), None)
     return IMAGES.get(key, key or "?")
 
 

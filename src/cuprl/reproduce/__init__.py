@@ -11,26 +11,22 @@ Layout of the grid directory ``DIR``::
 
 - :mod:`cuprl.reproduce.grid`: :class:`GridSpec`, ``grid.json``, and each job's state read from its files;
 - :mod:`cuprl.reproduce.jobs`: :func:`execute_job` (one job) and :func:`run_grid` (locally or on Ray);
-- :mod:`cuprl.reproduce.cli`: the command-line arguments.
+
+The command is ``cuprl reproduce`` (:mod:`cuprl.commands.reproduce`).
 """
 
-from cuprl.reproduce.cli import DESCRIPTION, HELP, add_arguments, run
 from cuprl.reproduce.grid import TABLE_ALGOS, TABLES, GridSpec, Job, JobState, job_state, load_spec, prepare
 from cuprl.reproduce.jobs import execute_job, run_grid
 
 __all__ = [
-    "DESCRIPTION",
-    "HELP",
     "TABLES",
     "TABLE_ALGOS",
     "GridSpec",
     "Job",
     "JobState",
-    "add_arguments",
     "execute_job",
     "job_state",
     "load_spec",
     "prepare",
-    "run",
     "run_grid",
 ]

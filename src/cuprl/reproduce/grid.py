@@ -17,17 +17,19 @@ import pickle
 from dataclasses import dataclass
 from pathlib import Path
 
+from cuprl.agents.config import PAPER_ALGORITHMS
 from cuprl.errors import CheckpointError, ConfigError
+from cuprl.evaluate.outputs import SUMMARY_FILE
+from cuprl.evaluate.protocol import DEFAULT_EPISODES
 from cuprl.files import write_atomic
+from cuprl.sim.world import SCENARIOS
+from cuprl.train.rundir import EVAL_DIR
 
 TABLES = {1: ("pool4", "pool4-test", 800_000), 2: ("maze", "maze-test", 1_000_000)}
 """Paper table → (training world, test world, training steps *(paper: ~800 000 pool4, ~1 000 000 maze)*)."""
-TABLE_ALGOS = ("cuprl", "depth-cuprl", "curl-depth", "curl", "sac-cnn-prio")
+TABLE_ALGOS = PAPER_ALGORITHMS
 """The algorithms of the paper's Tables 1-2, in their row order (``sac``, the state baseline, only with
 --algos)."""
-SCENARIOS = ("air-water", "water-air")
-DEFAULT_EPISODES = 1000
-"""Test episodes per run and scenario *(paper)*."""
 GRID_FILE, RUNS_DIR, REPORT_DIR, LOG_FILE, LOCK_FILE = "grid.json", "runs", "report", "log.txt", ".lock"
 GRID_LOCK_FILE = ".grid.lock"
 GRID_FORMAT = 1
@@ -191,7 +193,7 @@ def job_state(spec: GridSpec, job: Job, run: Path) -> JobState:
 
 def _evaluated(spec: GridSpec, run: Path, scenario: str, max_steps: int) -> bool:
     """A complete, current evaluation: summary.json of this grid's episodes, checkpoint and timeout."""
-    path = run / "eval" / f"{spec.test_world}_{scenario}" / "summary.json"
+    path = run / EVAL_DIR / f"{spec.test_world}_{scenario}" / SUMMARY_FILE
     try:
         summary = json.loads(path.read_text())
     except (OSError, ValueError):

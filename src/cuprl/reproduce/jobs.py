@@ -70,15 +70,18 @@ def execute_job(run_dir: str, threads: int = 0, redirect: bool = False) -> int:
 
 
 def _work(run: Path, threads: int) -> None:
-    import shutil
+    from cuprl.threads import torch_threads
 
-    import torch
+    with torch_threads(threads):
+        _train_and_evaluate(run)
+
+
+def _train_and_evaluate(run: Path) -> None:
+    import shutil
 
     from cuprl.evaluate import evaluate_run
     from cuprl.train import train
 
-    if threads:
-        torch.set_num_threads(threads)
     spec = load_spec(run.parent.parent)
     job = spec.job(run.name)
     state = job_state(spec, job, run)

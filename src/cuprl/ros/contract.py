@@ -20,7 +20,6 @@ positive), ``angular.z`` yaw rate (rad/s, counter-clockwise positive); the other
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -32,31 +31,9 @@ import torch
 from cuprl.config import check_positive
 from cuprl.envs.huauv_nav import _push_frame
 from cuprl.errors import ConfigError
+from cuprl.ros.topics import IMAGE_ENCODINGS, STALE_AFTER_S
 from cuprl.sim import task
 from cuprl.sim.dynamics import CommandLimits, action_to_command, wrap_angle
-
-# ---------------------------------------------------------------------- topics and rates
-NAMESPACE = "/hydrone_aerial_underwater"
-IMAGE_TOPIC = f"{NAMESPACE}/camera/rgb/image_raw"
-"""``sensor_msgs/Image``, rgb8 (bgr8, rgba8, bgra8 accepted), row 0 at the top, column 0 at the left."""
-ODOM_TOPIC = f"{NAMESPACE}/ground_truth/odometry"
-"""``nav_msgs/Odometry``: pose in the ENU world frame; twist in the body frame (child_frame_id)."""
-CMD_VEL_TOPIC = f"{NAMESPACE}/cmd_vel"
-"""``geometry_msgs/Twist`` in the body frame (module docstring)."""
-GOAL_TOPIC = f"{NAMESPACE}/goal"
-"""``geometry_msgs/PointStamped`` in the world frame, latched (ours: the original system had none)."""
-WORLD_FRAME, BODY_FRAME, CAMERA_FRAME = "world", "base_link", "camera_link"
-
-STALE_AFTER_S = 0.5
-"""Inputs older than this stop the vehicle (issue 6)."""
-
-IMAGE_ENCODINGS = {
-    "rgb8": (3, (0, 1, 2)),
-    "bgr8": (3, (2, 1, 0)),
-    "rgba8": (4, (0, 1, 2)),
-    "bgra8": (4, (2, 1, 0)),
-}
-"""Accepted ``sensor_msgs/Image`` encodings: bytes per pixel and the positions of R, G, B."""
 
 # Stop reasons (the node's status); None means the policy is acting.
 WAITING_IMAGE, WAITING_ODOM, STALE_IMAGE, STALE_ODOM = (
@@ -66,18 +43,6 @@ WAITING_IMAGE, WAITING_ODOM, STALE_IMAGE, STALE_ODOM = (
     "odometry stale",
 )
 NO_GOAL, GOAL_REACHED, BAD_ACTION = "no goal", "goal reached", "policy returned a non-finite action"
-
-
-def add_topic_arguments(parser: argparse.ArgumentParser) -> None:
-    """The topic-name options ``ros-node`` and ``ros-sim`` share (defaults: the Hydrone topics)."""
-    parser.add_argument(
-        "--image-topic", default=IMAGE_TOPIC, help="camera image topic (default: %(default)s)"
-    )
-    parser.add_argument("--odom-topic", default=ODOM_TOPIC, help="odometry topic (default: %(default)s)")
-    parser.add_argument(
-        "--cmd-topic", default=CMD_VEL_TOPIC, help="velocity command topic (default: %(default)s)"
-    )
-    parser.add_argument("--goal-topic", default=GOAL_TOPIC, help="goal topic (default: %(default)s)")
 
 
 # ---------------------------------------------------------------------- images and the frame stack
@@ -218,7 +183,7 @@ ZERO_VELOCITY_ACTION = velocity_to_action(0.0, 0.0, 0.0)
 
 # ---------------------------------------------------------------------- the policy controller
 class Policy(Protocol):
-    """What :class:`PolicyController` drives (``cuprl.export.load_policy`` returns one)."""
+    """What :class:`PolicyController` drives (``cuprl.deploy.load_policy`` returns one)."""
 
     metadata: Mapping[str, Any]
 

@@ -27,45 +27,6 @@ from cuprl.errors import ConfigError
 from cuprl.ros import contract
 
 ACTING = "acting"
-HELP = "run an exported policy on a vehicle over ROS 1: camera + odometry in, cmd_vel out"
-DESCRIPTION = (
-    "Run the policy file --model (cuprl export) as a ROS 1 node: subscribe to the camera image and the "
-    "odometry, keep the 3-frame RGB stack, compute the pose vector towards the goal (--goal, the ~goal "
-    "parameter or the goal topic) and publish geometry_msgs/Twist on the cmd_vel topic at the model's "
-    "control rate. Zero velocity when the image or odometry is older than --stale-after-s, without a goal, "
-    "once the goal is reached, and on shutdown. Needs a ROS master (ROS_MASTER_URI) and ROS 1 "
-    "(bash scripts/install_ros.sh). See docs/deployment.md."
-)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ``cuprl ros-node`` options."""
-    parser.add_argument(
-        "--model", required=True, help="policy file written by cuprl export (ONNX or TorchScript)"
-    )
-    parser.add_argument(
-        "--goal",
-        nargs=3,
-        type=float,
-        metavar=("X", "Y", "Z"),
-        help="goal in m, world frame (ENU); else the ~goal parameter or the goal topic",
-    )
-    contract.add_topic_arguments(parser)
-    parser.add_argument(
-        "--rate-hz", type=float, help="control rate (default: 1 / the model's control_dt_s, 5 Hz at 0.2 s)"
-    )
-    parser.add_argument(
-        "--stale-after-s",
-        type=float,
-        default=contract.STALE_AFTER_S,
-        help=f"stop when an input is older than this (default {contract.STALE_AFTER_S})",
-    )
-    parser.add_argument(
-        "--arrive-radius-m", type=float, default=0.4, help="goal reached within this (default 0.4, paper)"
-    )
-    parser.add_argument("--name", default="cuprl_policy", help="ROS node name (default cuprl_policy)")
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    parser.set_defaults(func=run)
 
 
 class PolicyNode:
@@ -164,20 +125,18 @@ class PolicyNode:
 
 
 def _load_policy(path: str, threads: int):
-    from cuprl.export import load_policy
+    from cuprl.deploy import load_policy
 
     return load_policy(path, num_threads=threads if threads > 0 else None)
 
 
-def run(args: argparse.Namespace) -> int:
-    """``cuprl ros-node``: load the policy, connect to the ROS master, and control until shutdown."""
-    from cuprl.ros import _rospy
+def serve(ros, args: argparse.Namespace) -> int:
+    """``cuprl ros-node`` once ROS is loaded: load the policy, connect to the master, control until shutdown.
 
-    ros = _rospy.load()  # before loading the model: a missing ROS is the likelier, cheaper failure
-    if args.threads > 0:
-        import torch
-
-        torch.set_num_threads(args.threads)
+    Args:
+        ros: :func:`cuprl.ros._rospy.load`'s namespace. args: the command's options
+            (:mod:`cuprl.commands.ros_node`).
+    """
     policy = _load_policy(args.model, args.threads)
     controller = contract.PolicyController(
         policy, goal=args.goal, stale_after_s=args.stale_after_s, arrive_radius_m=args.arrive_radius_m

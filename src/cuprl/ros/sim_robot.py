@@ -31,20 +31,10 @@ import numpy as np
 import torch
 
 from cuprl.errors import ConfigError
-from cuprl.ros import contract
+from cuprl.ros import contract, topics
 from cuprl.sim.dynamics import BodyState, CommandLimits
 from cuprl.sim.simulator import SimState, Simulator, StepResult
 from cuprl.sim.task import EVENT_ARRIVED, EVENT_COLLIDED
-
-HELP = "the simulator as a ROS 1 robot: publishes camera and odometry, obeys cmd_vel"
-DESCRIPTION = (
-    "Run one simulated vehicle in --world in real time as a ROS 1 robot: every --ctrl-dt-s publish the "
-    "camera image (sensor_msgs/Image rgb8), the odometry (nav_msgs/Odometry) and the goal "
-    "(geometry_msgs/PointStamped, latched) on the Hydrone topics, and step with the latest cmd_vel "
-    "(geometry_msgs/Twist; zero velocity when none arrived for --cmd-timeout-s). Start and goal from the "
-    "world's --scenario, or --start / --goal. Needs a ROS master (ROS_MASTER_URI) and ROS 1 "
-    "(bash scripts/install_ros.sh). See docs/deployment.md."
-)
 
 EPISODE_STEPS = 2**62
 """The robot never times out; episodes end only by collision."""
@@ -169,49 +159,6 @@ class SimRobot:
 
 
 # ---------------------------------------------------------------------- the command
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ``cuprl ros-sim`` options."""
-    from cuprl.sim.optics import WATER_PRESETS
-
-    parser.add_argument("--world", required=True, help="shipped world name or world file")
-    parser.add_argument(
-        "--scenario",
-        choices=("air-water", "water-air"),
-        default="air-water",
-        help="the world's start and goal (default: air-water)",
-    )
-    parser.add_argument(
-        "--goal", nargs=3, type=float, metavar=("X", "Y", "Z"), help="goal in m (world frame) instead"
-    )
-    parser.add_argument(
-        "--start",
-        nargs=4,
-        type=float,
-        metavar=("X", "Y", "Z", "YAW"),
-        help="start in m and rad instead of the scenario's (no jitter)",
-    )
-    parser.add_argument(
-        "--dynamics",
-        choices=("kinematic", "hydrone"),
-        default="kinematic",
-        help="vehicle model (default: kinematic, what cuprl train uses unless told otherwise)",
-    )
-    parser.add_argument("--image-size", type=int, default=100, help="camera pixels, square (default 100)")
-    parser.add_argument("--water", choices=sorted(WATER_PRESETS), default="default", help="water preset")
-    parser.add_argument("--ctrl-dt-s", type=float, default=0.2, help="control period in s (default 0.2)")
-    parser.add_argument("--seed", type=int, default=0, help="episode seed: start jitter, disturbances")
-    parser.add_argument(
-        "--cmd-timeout-s",
-        type=float,
-        default=contract.STALE_AFTER_S,
-        help=f"zero velocity when no cmd_vel arrived for this long (default {contract.STALE_AFTER_S})",
-    )
-    contract.add_topic_arguments(parser)
-    parser.add_argument("--name", default="cuprl_sim", help="ROS node name (default cuprl_sim)")
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    parser.set_defaults(func=run)
-
-
 def build_robot(args: argparse.Namespace) -> SimRobot:
     """The :class:`SimRobot` the ``ros-sim`` options describe."""
     from cuprl.envs.huauv_nav import build_config
@@ -231,14 +178,14 @@ def build_robot(args: argparse.Namespace) -> SimRobot:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    """``cuprl ros-sim``: publish camera, odometry and goal at the control rate; obey cmd_vel."""
-    from cuprl.ros import _rospy
+def serve(ros, robot: SimRobot, args: argparse.Namespace) -> int:
+    """``cuprl ros-sim`` once ROS is loaded: publish camera, odometry and goal at the control rate; obey
+    cmd_vel until shutdown.
 
-    ros = _rospy.load()
-    if args.threads > 0:
-        torch.set_num_threads(args.threads)
-    robot = build_robot(args)
+    Args:
+        ros: :func:`cuprl.ros._rospy.load`'s namespace. robot: :func:`build_robot`'s. args: the command's
+            options (:mod:`cuprl.commands.ros_sim`).
+    """
     rospy = ros.rospy
     rospy.init_node(args.name, anonymous=False)
     image_pub = rospy.Publisher(args.image_topic, ros.sensor_msgs.Image, queue_size=1)
@@ -290,7 +237,7 @@ def _header(ros, stamp, frame_id: str):
 
 def _image(ros, stamp, rgb: np.ndarray):
     msg = ros.sensor_msgs.Image()
-    msg.header = _header(ros, stamp, contract.CAMERA_FRAME)
+    msg.header = _header(ros, stamp, topics.CAMERA_FRAME)
     msg.height, msg.width = int(rgb.shape[0]), int(rgb.shape[1])
     msg.encoding, msg.is_bigendian, msg.step = "rgb8", 0, 3 * int(rgb.shape[1])
     msg.data = rgb.tobytes()
@@ -299,8 +246,8 @@ def _image(ros, stamp, rgb: np.ndarray):
 
 def _odometry(ros, stamp, odom: dict[str, tuple[float, ...]]):
     msg = ros.nav_msgs.Odometry()
-    msg.header = _header(ros, stamp, contract.WORLD_FRAME)
-    msg.child_frame_id = contract.BODY_FRAME
+    msg.header = _header(ros, stamp, topics.WORLD_FRAME)
+    msg.child_frame_id = topics.BODY_FRAME
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     p.x, p.y, p.z = odom["position"]
     q.x, q.y, q.z, q.w = odom["orientation"]
@@ -312,6 +259,6 @@ def _odometry(ros, stamp, odom: dict[str, tuple[float, ...]]):
 
 def _point(ros, stamp, xyz: Sequence[float]):
     msg = ros.geometry_msgs.PointStamped()
-    msg.header = _header(ros, stamp, contract.WORLD_FRAME)
+    msg.header = _header(ros, stamp, topics.WORLD_FRAME)
     msg.point.x, msg.point.y, msg.point.z = xyz
     return msg

@@ -17,10 +17,11 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
-from cuprl.errors import ConfigError
+from cuprl.errors import ConfigError, ShapeError
 from cuprl.sim import optics, shading
 from cuprl.sim.geometry import EPS_T, SKY, SceneGeometry, ray_box
 from cuprl.sim.randomization import Appearance, fixed_appearance
+from cuprl.sim.water import WaterCoefficients, water_type
 
 GOAL_HALF_M = 0.05  # the goal marker is a 0.1 m cube (SPEC §2)
 GOAL_COLOR = (0.9, 0.05, 0.05)
@@ -40,7 +41,7 @@ class CameraConfig:
         width_px, height_px: image size.
         hfov_deg: horizontal field of view.
         depth_min_m, depth_max_m: valid depth range; outside it the depth pixel is invalid.
-        water: water preset name (:data:`cuprl.sim.optics.WATER_PRESETS`).
+        water: water preset name (:data:`cuprl.sim.water.WATER_PRESETS`).
         lighting: sun, sky and ambient light.
         render_rgb, render_depth: switch each image off to save work (an off image comes back empty).
         surface_optics: reflect and refract rays at the water surface (SPEC §5.2); off, rays pass straight
@@ -75,7 +76,7 @@ class CameraConfig:
                 f"CameraConfig depth range [{self.depth_min_m}, {self.depth_max_m}] m "
                 "must satisfy 0 <= min < max"
             )
-        optics.water_type(self.water)
+        water_type(self.water)
         if not isinstance(self.chunk_envs, int) or self.chunk_envs < 1:
             raise ConfigError(f"CameraConfig.chunk_envs={self.chunk_envs!r} must be an integer >= 1")
 
@@ -188,12 +189,12 @@ class Camera:
         self.geometry = geometry
         self.cfg = cfg
         self.device = torch.device(device)
-        self.water = optics.water_type(cfg.water)
+        self.water = water_type(cfg.water)
         # Distinct materials become constants; each surface is labelled with its material's row.
         self.materials = tuple(dict.fromkeys(materials))
         self._labels = tuple(self.materials.index(m) for m in materials)
         if len(self._labels) != geometry.num_obstacles + 2:
-            raise ValueError(f"need {geometry.num_obstacles + 2} surface materials, got {len(self._labels)}")
+            raise ConfigError(f"need {geometry.num_obstacles + 2} surface materials, got {len(self._labels)}")
         self._rays = body_rays(cfg, self.device)
         self._bounces = cfg.surface_optics and cfg.render_rgb
         self._fixed: dict[int, Appearance] = {}
@@ -257,7 +258,7 @@ class Camera:
         if appearance is None:
             appearance = self.fixed_appearance(n)
         elif appearance.num_envs != n or appearance.tint.shape[1] != self.num_materials:
-            raise ValueError(
+            raise ShapeError(
                 f"appearance is for {appearance.num_envs} views and {appearance.tint.shape[1]} materials; "
                 f"this render has {n} views of {self.num_materials} materials"
             )
@@ -560,7 +561,7 @@ class _Looks:
     """Per-view appearance as tensors shaped to broadcast against (N, M) pixels."""
 
     def __init__(self, beta_d, beta_b, b_inf, k_d, sun_dir, sun_intensity, ambient, tint, texture_scale):
-        self.water = optics.WaterCoefficients(
+        self.water = WaterCoefficients(
             *(tuple(x[:, c, None] for c in range(3)) for x in (beta_d, beta_b, b_inf, k_d))
         )
         self.sun_dir = tuple(sun_dir[:, c, None] for c in range(3))

@@ -34,7 +34,7 @@ import torch
 from torch import Tensor
 
 from cuprl.config import check_choice, check_positive
-from cuprl.errors import ConfigError
+from cuprl.errors import ConfigError, ShapeError
 
 Vec3 = tuple[float, float, float]
 
@@ -469,7 +469,7 @@ def step(cfg: DynamicsConfig, body: BodyState, command: Tensor, ctrl_dt_s: float
     n_sub = cfg.substeps(ctrl_dt_s)
     n = body.pos.shape[0]
     if command.shape != (n, 3):
-        raise ValueError(f"command must have shape ({n}, 3), got {tuple(command.shape)}")
+        raise ShapeError(f"command must have shape ({n}, 3), got {tuple(command.shape)}")
     dt = cfg.sim_dt_s
     if cfg.model == "kinematic":
         for _ in range(n_sub):
@@ -479,7 +479,7 @@ def step(cfg: DynamicsConfig, body: BodyState, command: Tensor, ctrl_dt_s: float
     p = cfg.hydrone
     if cfg.disturbances:
         if noise.shape != (n, DISTURBANCE_NOISE_DIM):
-            raise ValueError(
+            raise ShapeError(
                 f"noise must have shape ({n}, {DISTURBANCE_NOISE_DIM}), got {tuple(noise.shape)}"
             )
         body = dataclasses.replace(

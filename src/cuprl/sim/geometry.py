@@ -20,6 +20,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from cuprl.errors import ConfigError
+
 # Surface ids beyond the obstacles' own indices (0..P-1) are P + WALL and P + FLOOR; misses are SKY.
 SKY = -1
 WALL = 0
@@ -273,7 +275,7 @@ class SceneGeometry:
             elif isinstance(prim, Sphere):
                 kind, size, rpy = "sphere", (prim.radius, 0.0, 0.0), (0.0, 0.0, 0.0)
             else:
-                raise TypeError(f"unknown primitive {prim!r}")
+                raise ConfigError(f"unknown primitive {prim!r}")
             rot = None
             if any(a != 0.0 for a in rpy):
                 m = np.asarray(rpy_to_matrix(rpy), dtype=np.float64)
@@ -327,7 +329,7 @@ class SceneGeometry:
         if half_space is None:
             return tuple(range(self.num_obstacles))
         if half_space not in (1, -1):
-            raise ValueError(f"half_space must be +1 (z >= 0), -1 (z <= 0) or None, got {half_space!r}")
+            raise ConfigError(f"half_space must be +1 (z >= 0), -1 (z <= 0) or None, got {half_space!r}")
         slack = HALF_SPACE_SLACK_M
         return tuple(
             k

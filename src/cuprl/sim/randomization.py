@@ -4,7 +4,7 @@ An episode's look is an :class:`Appearance`: per-env tensors for the water coeff
 ambient light and a tint and texture-scale multiplier per distinct material. :func:`sample_appearance`
 draws one from the counter-based RNG (:mod:`cuprl.sim.rng`), so row i is a pure function of key i:
 the same whether env i runs alone or in a batch, and the same on every rerun. Every knob perturbs the
-base look (the configured :class:`~cuprl.sim.optics.WaterType`, :class:`~cuprl.sim.shading.Lighting`
+base look (the configured :class:`~cuprl.sim.water.WaterType`, :class:`~cuprl.sim.shading.Lighting`
 and materials); a knob at its neutral setting leaves its quantity bitwise unchanged.
 
 Each quantity owns fixed slots of the episode's uniform stream (see ``_SLOT_*``), so switching one knob
@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from cuprl.errors import ConfigError
+from cuprl.errors import ConfigError, ShapeError
 from cuprl.sim import rng
-from cuprl.sim.optics import WATER_PRESETS, WaterType
 from cuprl.sim.shading import Lighting
+from cuprl.sim.water import WATER_PRESETS, WaterType
 
 Range = tuple[float, float]
 
@@ -56,7 +56,7 @@ class RandomizationConfig:
 
     Attributes:
         enabled: randomize the appearance per episode (ours; off in the paper presets).
-        waters: water presets (:data:`cuprl.sim.optics.WATER_PRESETS`) the episode's water is drawn from,
+        waters: water presets (:data:`cuprl.sim.water.WATER_PRESETS`) the episode's water is drawn from,
             uniformly; repeat a name to weight it. Empty keeps the base water (ours).
         water_jitter: relative multiplicative jitter of each water coefficient and channel: each is
             scaled by a factor in ``[1 - j, 1 + j]``, in [0, 1] (ours). ``b_inf`` stays <= 1.
@@ -147,7 +147,7 @@ class Appearance:
 
     Attributes:
         beta_d, beta_b, b_inf, k_d: (N, 3) float32 water coefficients per (R, G, B), as
-            :class:`~cuprl.sim.optics.WaterType` (1/m; ``b_inf`` is linear RGB).
+            :class:`~cuprl.sim.water.WaterType` (1/m; ``b_inf`` is linear RGB).
         sun_dir: (N, 3) float32 world-frame unit vectors towards the sun.
         sun_intensity: (N,) float32 irradiance scale of the sun.
         ambient: (N,) float32 irradiance scale of the sky dome.
@@ -173,7 +173,7 @@ class Appearance:
         shapes.update(sun_intensity=(n,), ambient=(n,), tint=(n, k, 3), texture_scale=(n, k))
         for name, shape in shapes.items():
             if tuple(getattr(self, name).shape) != shape:
-                raise ValueError(
+                raise ShapeError(
                     f"Appearance.{name} has shape {tuple(getattr(self, name).shape)}, need {shape}"
                 )
 
@@ -193,7 +193,7 @@ class Appearance:
     def where(self, mask: Tensor, other: Appearance) -> Appearance:
         """Rows of ``other`` where ``mask`` (N,) bool is set, rows of ``self`` elsewhere."""
         if other.num_envs != self.num_envs or other.num_materials != self.num_materials:
-            raise ValueError(
+            raise ShapeError(
                 f"Appearance.where: shapes differ (N={self.num_envs}, K={self.num_materials} vs "
                 f"N={other.num_envs}, K={other.num_materials})"
             )

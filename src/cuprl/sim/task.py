@@ -16,6 +16,8 @@ from cuprl.errors import ConfigError
 from cuprl.sim import rng
 from cuprl.sim.dynamics import wrap_angle
 from cuprl.sim.geometry import SceneGeometry
+from cuprl.sim.world import SCENARIOS
+from cuprl.sim.world_checks import VehicleLimits
 
 # Step events (info["event"]).
 EVENT_NONE = 0
@@ -26,6 +28,9 @@ EVENT_NAMES = ("none", "arrived", "collided", "timeout")
 
 POSE_MODES = ("paper", "ref9")
 REWARD_MODES = ("paper", "ref")
+_LIMITS = VehicleLimits()
+"""The vehicle's limits have one home, the world checks' :class:`VehicleLimits` (torch-free, so loading a
+world can check them); the task's defaults are those values."""
 
 
 @dataclass(frozen=True)
@@ -55,19 +60,19 @@ class TaskConfig:
     pose: str = "paper"
     reward: str = "paper"
     arrive_radius_m: float = 0.4
-    collision_radius_m: float = 0.62
-    floor_limit_z_m: float = -1.1
-    ceiling_limit_z_m: float = 4.8
+    collision_radius_m: float = _LIMITS.collision_radius_m
+    floor_limit_z_m: float = _LIMITS.floor_limit_z_m
+    ceiling_limit_z_m: float = _LIMITS.ceiling_limit_z_m
     reward_arrive: float = 1.0
     reward_collide: float = -1.0
     progress_scale: float = 0.1
-    air_z_m: tuple[float, float] = (0.2, 3.9)
-    water_z_m: tuple[float, float] = (-0.6, -0.2)
-    clearance_m: float = 1.0
+    air_z_m: tuple[float, float] = _LIMITS.air_z_m
+    water_z_m: tuple[float, float] = _LIMITS.water_z_m
+    clearance_m: float = _LIMITS.clearance_m
     min_goal_distance_m: float = 1.5
-    start_jitter_m: float = 0.1
+    start_jitter_m: float = _LIMITS.start_jitter_m
     start_jitter_yaw_rad: float = math.radians(5.0)
-    sample_candidates: int = 64
+    sample_candidates: int = _LIMITS.sample_candidates
 
     def __post_init__(self) -> None:
         for name in ("air_z_m", "water_z_m"):
@@ -77,7 +82,7 @@ class TaskConfig:
             # TOML gives lists; keep tuples so the frozen config stays hashable.
             object.__setattr__(self, name, (float(value[0]), float(value[1])))
         if self.scenario is not None:
-            check_choice("task.scenario", self.scenario, (None, "air-water", "water-air"))
+            check_choice("task.scenario", self.scenario, (None, *SCENARIOS))
         check_choice("task.pose", self.pose, POSE_MODES)
         check_choice("task.reward", self.reward, REWARD_MODES)
         for name in ("air_z_m", "water_z_m"):

@@ -162,16 +162,11 @@ class RunConfig:
     schedule: Schedule = field(default_factory=Schedule)
 
     def __post_init__(self) -> None:
-        from cuprl.agents.config import ALGORITHMS, AgentConfig
+        from cuprl.agents.config import AgentConfig, check_algorithm
         from cuprl.envs.config import EnvConfig
         from cuprl.replay import ReplayConfig
 
-        if self.algo not in ALGORITHMS:
-            close = difflib.get_close_matches(str(self.algo), ALGORITHMS, n=1)
-            hint = f" Did you mean '{close[0]}'?" if close else ""
-            raise ConfigError(
-                f"unknown algorithm {self.algo!r}.{hint} Valid algorithms: {', '.join(ALGORITHMS)}"
-            )
+        check_algorithm(self.algo)
         check_choice("device", self.device, ("auto", "cpu", "cuda"))
         if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise ConfigError(f"seed={self.seed!r} must be an integer")

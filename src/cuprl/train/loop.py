@@ -15,8 +15,9 @@ episode lasts until collision or ``max_episode_steps``. Logged: ``eval/return`` 
 return), ``eval/success`` (fraction of episodes with at least one arrival, d < 0.4 m), ``eval/arrivals``
 (mean arrivals per episode), ``eval/collision`` (fraction ended by a collision), ``eval/length``. With
 ``schedule.scenario_episodes = n > 0``, each evaluation also runs n episodes of each fixed scenario of the
-training world (``cuprl.evaluate``'s runner and env, seeds from ``seed + EVAL_SEED_OFFSET``), logged as
-``eval/air-water_success``, ``eval/water-air_success`` and their ``_collision`` rates. After every
+training world (a vector env of n envs per scenario, seeds from ``seed + EVAL_SEED_OFFSET``), logged as
+``eval/air-water_success``, ``eval/water-air_success`` and their ``_collision`` rates. Every evaluation
+flies its episodes on :func:`cuprl.evaluate.episodes.run_episodes`, ``cuprl evaluate``'s runner. After every
 evaluation that beats the best so far (mean scenario success when logged, else ``eval/success``; ties
 broken by ``eval/return``) the agent is also saved as ``best.pt``.
 
@@ -49,6 +50,8 @@ import torch
 from torch import Tensor
 
 from cuprl.errors import CuprlError
+from cuprl.evaluate.episodes import run_episodes
+from cuprl.sim.world import SCENARIOS
 from cuprl.train.config import RunConfig, config_dict
 from cuprl.train.logs import CsvLog, Progress, tensorboard_writer
 from cuprl.train.rundir import (
@@ -139,20 +142,22 @@ class _Run:
         s = cfg.schedule
         k = s.num_envs
 
-        def make_env(n: int, evaluation: bool):
+        def make_env(n: int, evaluation: bool, **shortcuts: Any):
             return gymnasium.make_vec(
                 "cuprl/HUAUVNav-v0",
                 num_envs=n,
                 vectorization_mode="vector_entry_point",
                 device=self.device,
                 **cfg.env_kwargs(evaluation),
+                **shortcuts,
             )
 
         self.env, self.eval_env = make_env(k, False), make_env(s.eval_episodes, True)
-        pose_dim = self.env.single_observation_space["pose"].shape[0]
-        action_dim = self.env.single_action_space.shape[0]
-        self.agent = Agent(self.agent_cfg, pose_dim, action_dim, self.device, seed=cfg.seed)
-        self.replay = ReplayBuffer.for_env(cfg.replay, self.env, seed=cfg.seed)
+        n = s.scenario_episodes
+        self.scenario_envs = {name: make_env(n, True, scenario=name) for name in SCENARIOS} if n else {}
+        spec = self.env.observation_spec  # what the replay stores and the agent reads (issue 13 §5)
+        self.agent = Agent.for_spec(self.agent_cfg, spec, self.device, seed=cfg.seed)
+        self.replay = ReplayBuffer.for_spec(cfg.replay, spec, k, self.device, seed=cfg.seed)
         self.action_gen = torch.Generator(device=self.device)
         self.action_gen.manual_seed(cfg.seed + 2)
         self.step, self.updates, self.csv_rows, self.elapsed_s = 0, 0, 0, 0.0
@@ -281,25 +286,20 @@ class _Run:
         """``eval_episodes`` deterministic episodes in parallel, one per eval env (module docstring), and
         ``scenario_episodes`` of each fixed scenario of the training world."""
         policy = lambda obs: self.agent.act(obs, deterministic=True)
-        out = evaluate_episodes(self.eval_env, policy, self.cfg.seed + EVAL_SEED_OFFSET)
-        n = self.cfg.schedule.scenario_episodes
-        if n:
-            from cuprl.evaluate.episodes import SCENARIOS, evaluate
-
-            for name in SCENARIOS:
-                res = evaluate(
-                    policy,
-                    self.cfg.world,
-                    name,
-                    n,
-                    self.cfg.seed + EVAL_SEED_OFFSET,
-                    max_steps=self.cfg.max_episode_steps,
-                    batch_size=n,
-                    device=self.device,
-                    env_options=self.cfg.env_kwargs(evaluation=True),
-                )
-                out[f"eval/{name}_success"] = res.count("success") / n
-                out[f"eval/{name}_collision"] = res.count("collision") / n
+        seed, max_steps = self.cfg.seed + EVAL_SEED_OFFSET, self.cfg.max_episode_steps
+        with torch.no_grad():
+            ep, _ = run_episodes(self.eval_env, policy, self.eval_env.num_envs, seed, max_steps)
+            out = {
+                "eval/return": float(ep["returns"].mean()),
+                "eval/success": float((ep["arrivals"] > 0).mean()),
+                "eval/arrivals": float(ep["arrivals"].mean()),
+                "eval/collision": float((ep["outcome"] == "collision").mean()),
+                "eval/length": float(ep["steps"].mean()),
+            }
+            for name, env in self.scenario_envs.items():
+                ep, _ = run_episodes(env, policy, env.num_envs, seed, max_steps)
+                out[f"eval/{name}_success"] = float((ep["outcome"] == "success").mean())
+                out[f"eval/{name}_collision"] = float((ep["outcome"] == "collision").mean())
         return out
 
     # ------------------------------------------------------------------ logs and checkpoints
@@ -327,7 +327,6 @@ class _Run:
     def _score(self) -> tuple[float, float]:
         """The last evaluation's rank for ``best.pt``: mean scenario success when logged, else the
         training-episode success; then the return."""
-        from cuprl.evaluate.episodes import SCENARIOS
 
         last = self.last
         scen = [last[f"eval/{name}_success"] for name in SCENARIOS if f"eval/{name}_success" in last]
@@ -414,8 +413,8 @@ class _Run:
         self.csv.close()
         if self.tb is not None:
             self.tb.close()
-        self.env.close()
-        self.eval_env.close()
+        for env in (self.env, self.eval_env, *self.scenario_envs.values()):
+            env.close()
 
 
 class _EpisodeStats:
@@ -473,7 +472,7 @@ class PhaseTimer:
 
     @contextlib.contextmanager
     def _section(self, name: str):
-        from cuprl.bench import sync_device
+        from cuprl.bench.machine import sync_device
 
         sync_device(self.device)
         t0 = time.perf_counter()
@@ -482,41 +481,6 @@ class PhaseTimer:
         finally:
             sync_device(self.device)
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
-
-
-@torch.no_grad()
-def evaluate_episodes(env, policy: Callable[[Any], torch.Tensor], seed: int) -> dict[str, float]:
-    """One episode per env of ``env`` (a cuprl vector env), all in parallel, until each ends.
-
-    Args:
-        env: the vector env; its episodes are training episodes (the goal respawns on arrival).
-        policy: ``policy(obs) -> (N, A)`` actions in [-1, 1] for a :class:`~cuprl.envs.huauv_nav.TensorObs`.
-        seed: the reset seed (env i gets ``seed + i``).
-
-    Returns:
-        ``eval/return``, ``eval/success``, ``eval/arrivals``, ``eval/collision``, ``eval/length`` (module
-        docstring), means over the episodes.
-    """
-    obs, _ = env.reset_tensor(seed=seed)
-    n = env.num_envs
-    ret = torch.zeros(n, dtype=torch.float64)
-    arrivals, length = torch.zeros(n), torch.zeros(n)
-    collided, running = torch.zeros(n, dtype=torch.bool), torch.ones(n, dtype=torch.bool)
-    while bool(running.any()):
-        obs, reward, terminated, truncated, info = env.step_tensor(policy(obs))
-        event = np.asarray(info["event"])
-        ret += torch.where(running, reward.cpu().double(), 0.0)
-        arrivals += (running & torch.as_tensor(event == "arrived")).float()
-        length += running.float()
-        collided |= running & torch.as_tensor(event == "collided")
-        running &= ~(terminated | truncated).cpu()
-    return {
-        "eval/return": float(ret.mean()),
-        "eval/success": float((arrivals > 0).float().mean()),
-        "eval/arrivals": float(arrivals.mean()),
-        "eval/collision": float(collided.float().mean()),
-        "eval/length": float(length.mean()),
-    }
 
 
 def _crossed(step: int, k: int, every: int) -> bool:

@@ -19,14 +19,12 @@ import pickle
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from cuprl.errors import CheckpointError, ConfigError
 from cuprl.files import atomic_path, write_atomic
 from cuprl.train.config import RunConfig, config_dict, config_from_dict, differences, with_steps
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.pt"
-BEST_FILE, REPLAY_FILE = "best.pt", "replay.pt"
+BEST_FILE, REPLAY_FILE, EVAL_DIR = "best.pt", "replay.pt", "eval"
 CHECKPOINTS = {"last": CHECKPOINT_FILE, "best": BEST_FILE}
 """``load_agent(which=...)`` / ``cuprl evaluate --checkpoint``: the run's last or best-evaluated agent."""
 CHECKPOINT_FORMAT = 1
@@ -98,6 +96,8 @@ def write_checkpoint(run_dir: Path, state: dict[str, Any], name: str = CHECKPOIN
     path = Path(run_dir) / name
     try:
         with atomic_path(path) as tmp:
+            import torch
+
             torch.save(state, tmp)
     except OSError as exc:
         raise CheckpointError(
@@ -132,6 +132,8 @@ def read_checkpoint(run_dir: str | os.PathLike, which: str = "last") -> tuple[Ru
         )
         raise CheckpointError(f"no checkpoint at {ckpt_path}: {hint}")
     try:
+        import torch
+
         state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
         saved = config_from_dict(state["config"], f"{ckpt_path}: config")
         fmt = state["format"]
@@ -144,7 +146,7 @@ def read_checkpoint(run_dir: str | os.PathLike, which: str = "last") -> tuple[Ru
     return saved, state
 
 
-def load_agent(run_dir: str | os.PathLike, device: str | torch.device = "cpu", which: str = "last"):
+def load_agent(run_dir: str | os.PathLike, device: str = "cpu", which: str = "last"):
     """The trained agent of a run, from its checkpoint, ready to ``act``.
 
     Args:

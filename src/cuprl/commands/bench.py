@@ -1,0 +1,338 @@
+"""``cuprl bench sim|render|agent|train|eval``: the benchmarks of :mod:`cuprl.bench` (SPEC §10).
+
+Each subcommand parses its options, calls one measurement and prints one line per result; ``--json``
+writes the result too. Every figure carries its machine, device and the other processes' load.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from cuprl.agents.config import ALGORITHMS
+from cuprl.argtypes import int_in, positive_int
+from cuprl.commands.options import (
+    DEVICES,
+    add_json,
+    add_seed,
+    add_set,
+    add_threads,
+    torch_threads,
+    write_json,
+)
+from cuprl.evaluate.protocol import DEFAULT_BATCH
+from cuprl.sim.world import SCENARIOS
+from cuprl.train.config import PRESETS
+
+HELP = "benchmarks (SPEC §10): simulator, camera, agent update, training loop, evaluation"
+DESCRIPTION = "Benchmarks. Each reports the machine and device with every figure."
+_image_size = int_in(8, 1024, "pixels")
+_COMPILE_HELP = "under torch.compile (default: --no-compile)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The five benchmarks as subcommands."""
+    sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
+    for name, (help_, description, add, run_) in BENCHMARKS.items():
+        bench = sub.add_parser(name, help=help_, description=description)
+        add(bench)
+        bench.set_defaults(func=run_)
+
+
+def run(args: argparse.Namespace) -> int:  # each subcommand sets its own func
+    return args.func(args)
+
+
+def _add_compile(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--compile", action=argparse.BooleanOptionalAction, default=False, help=f"{what} {_COMPILE_HELP}"
+    )
+
+
+# ---------------------------------------------------------------------- bench sim
+SIM_DESCRIPTION = (
+    "Env-steps per second of cuprl/HUAUVNav-v0's native vector env (tensor path) with random actions and "
+    "full observations (RGB + depth, 3-frame stacks). Construction, reset and warm-up steps are excluded "
+    "(reported as warmup_s; as compile_s too with --compile). --json writes one object, or a list when "
+    "--num-envs has several values; --markdown adds or replaces one table row per result."
+)
+
+
+def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--num-envs", type=positive_int, nargs="+", default=[16], help="N, one or more (default 16)"
+    )
+    parser.add_argument("--steps", type=positive_int, default=20, help="timed vector steps (default 20)")
+    parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
+    parser.add_argument("--device", choices=DEVICES, default="auto", help="default: auto")
+    _add_compile(parser, "run the simulator")
+    parser.add_argument(
+        "--dynamics", choices=("hydrone", "kinematic"), default="hydrone", help="default: hydrone"
+    )
+    parser.add_argument(
+        "--image-size", type=_image_size, default=100, help="camera pixels, square (default 100)"
+    )
+    parser.add_argument(
+        "--warmup-steps", type=int, default=None, help="untimed steps (default 3, compiled 5)"
+    )
+    add_seed(parser, "env and action seed (default 0)")
+    add_threads(parser)
+    add_json(parser)
+    parser.add_argument("--markdown", help="add/replace the result rows in this Markdown file's table")
+
+
+def run_sim(args: argparse.Namespace) -> int:
+    from cuprl.bench.sim import bench_sim, update_markdown
+
+    results = []
+    with torch_threads(args.threads):
+        for n in args.num_envs:
+            r = bench_sim(
+                num_envs=n,
+                steps=args.steps,
+                world=args.world,
+                device=args.device,
+                compile=args.compile,
+                dynamics=args.dynamics,
+                image_size=args.image_size,
+                warmup_steps=args.warmup_steps,
+                seed=args.seed,
+            )
+            warm = f"compile {r['compile_s']:.1f} s" if args.compile else f"warm-up {r['warmup_s']:.1f} s"
+            print(
+                f"sim  N={n:<5d} {r['env_steps_per_s']:10.1f} env-steps/s {r['step_ms']:8.1f} ms/step  "
+                f"({r['world']}, {r['dynamics']}, {r['device']}, "
+                f"{'compiled' if args.compile else 'eager'}, {warm})",
+                flush=True,
+            )
+            results.append(r)
+    if args.json:
+        write_json(args.json, results[0] if len(results) == 1 else results)
+    if args.markdown:
+        print(f"updated {update_markdown(args.markdown, results)}")
+    return 0
+
+
+# ---------------------------------------------------------------------- bench render
+RENDER_DESCRIPTION = (
+    "Frames per second of the camera alone at the first observations of N training episodes: without the "
+    "water-surface optics (rays straight through z = 0), with them (Fresnel, Snell's window), and their "
+    "time ratio; with --stereo also stereo depth estimation (rendering the 4x pair plus OpenCV "
+    "StereoSGBM), split into render and match time."
+)
+
+
+def add_render_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--num-envs", type=positive_int, nargs="+", default=[64], help="N, one or more (default 64)"
+    )
+    parser.add_argument(
+        "--frames", type=positive_int, default=10, help="timed renders of N views (default 10)"
+    )
+    parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
+    parser.add_argument("--device", choices=DEVICES, default="auto", help="default: auto")
+    _add_compile(parser, "render")
+    parser.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
+    parser.add_argument("--stereo", action="store_true", help="also time stereo depth (needs OpenCV)")
+    add_seed(parser, "episode seed (default 0)")
+    add_threads(parser)
+    add_json(parser)
+
+
+def run_render(args: argparse.Namespace) -> int:
+    from cuprl.bench.render import bench_render
+
+    results = []
+    with torch_threads(args.threads):
+        for n in args.num_envs:
+            r = bench_render(
+                num_envs=n,
+                frames=args.frames,
+                world=args.world,
+                device=args.device,
+                compile=args.compile,
+                image_size=args.image_size,
+                stereo=args.stereo,
+                seed=args.seed,
+            )
+            off, on = r["optics_off"], r["optics_on"]
+            line = (
+                f"render N={n:<5d} optics off {off['frames_per_s']:9.1f} frames/s, "
+                f"on {on['frames_per_s']:9.1f} frames/s: on/off time {r['optics_ratio']:.2f}x"
+            )
+            if r["stereo"] is not None:
+                st = r["stereo"]
+                line += (
+                    f"; stereo {st['frames_per_s']:.1f} frames/s (render {st['render_ms']:.0f} ms + match "
+                    f"{st['match_ms']:.0f} ms per batch)"
+                )
+            print(line, flush=True)
+            results.append(r)
+    if args.json:
+        write_json(args.json, results[0] if len(results) == 1 else results)
+    return 0
+
+
+# ---------------------------------------------------------------------- bench agent
+AGENT_DESCRIPTION = (
+    "One full update of the algorithm on a synthetic batch (the paper config by default: batch 170, "
+    "100 x 100 images, hidden 1024), against one forward + backward pass of its encoder on the same batch; "
+    "and the replay: a buffer of --capacity filled with random frames, sampled --batch at a time. Writes "
+    "update_s, sample_ms, bytes_per_transition and device (--json)."
+)
+
+
+def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--algo", default="cuprl", choices=tuple(ALGORITHMS), help="algorithm (default: cuprl)"
+    )
+    parser.add_argument("--batch", type=positive_int, default=170, help="batch size (default 170, ref code)")
+    parser.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
+    parser.add_argument(
+        "--capacity", type=positive_int, default=100_000, help="replay capacity (default 100000)"
+    )
+    parser.add_argument("--repeats", type=positive_int, default=4, help="timed updates (default 4)")
+    parser.add_argument("--device", choices=DEVICES, default="auto", help="default: auto")
+    add_threads(parser)
+    add_json(parser)
+
+
+def run_agent(args: argparse.Namespace) -> int:
+    from cuprl.bench.agent import bench_agent
+
+    with torch_threads(args.threads):
+        result = bench_agent(
+            args.algo, args.batch, args.image_size, args.capacity, args.device, repeats=args.repeats
+        )
+    ratio = result["update_to_encoder_pass"]
+    versus = "no encoder" if ratio is None else f"{ratio:.2f}x an encoder forward+backward"
+    print(
+        f"agent {args.algo}: update {result['update_s']:.3f} s ({versus}), sample {result['sample_ms']:.2f} "
+        f"ms for {args.batch}, {result['bytes_per_transition']:,.0f} bytes per transition, {result['device']}"
+    )
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+# ---------------------------------------------------------------------- bench train
+TRAIN_DESCRIPTION = (
+    "Runs `cuprl train` itself in a temporary directory and stops it after --seconds of steady state (the "
+    "random warm-up excluded). Prints env-steps/s, updates/s and the share of wall time in env step, act, "
+    "replay add, replay sample, update, evaluation and logs/checkpoints."
+)
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--algo", default="cuprl", choices=tuple(ALGORITHMS), help="algorithm (default: cuprl)"
+    )
+    parser.add_argument("--preset", default="cpu", choices=tuple(PRESETS), help="preset (default: cpu)")
+    parser.add_argument(
+        "--seconds", type=float, default=60.0, help="steady-state seconds to time (default 60)"
+    )
+    parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
+    add_seed(parser, "seed (default 0)")
+    parser.add_argument("--device", choices=DEVICES, default="cpu", help="default: cpu")
+    add_set(parser, "schedule.update_ratio=0.5")
+    add_threads(parser)
+    add_json(parser)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from cuprl.bench.training import bench_train, summary_line
+
+    with torch_threads(args.threads):
+        result = bench_train(
+            args.algo, args.preset, args.seconds, args.set, args.world, args.device, args.seed
+        )
+    print(summary_line(result))
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+# ---------------------------------------------------------------------- bench eval
+EVAL_DESCRIPTION = (
+    "Time --episodes evaluation episodes (default 1000, pool4-test air-water) of a freshly initialised "
+    "--algo agent at --preset's settings, as cuprl evaluate runs them (batches of --batch-size envs, depth "
+    "off for RGB policies). Env construction is excluded. Reports the time, env steps, outcomes and other "
+    "processes' CPU load; --json writes the result."
+)
+
+
+def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--algo", choices=tuple(ALGORITHMS), default="cuprl", help="default: cuprl")
+    parser.add_argument("--preset", choices=tuple(PRESETS), default="paper", help="default: paper")
+    parser.add_argument("--episodes", type=positive_int, default=1000, help="default 1000")
+    parser.add_argument("--world", default="pool4-test", help="default: pool4-test")
+    parser.add_argument("--scenario", choices=SCENARIOS, default="air-water", help="default: air-water")
+    parser.add_argument(
+        "--batch-size", type=positive_int, default=DEFAULT_BATCH, help=f"default {DEFAULT_BATCH}"
+    )
+    parser.add_argument(
+        "--max-steps", type=positive_int, help="timeout (default: the preset's max_episode_steps)"
+    )
+    parser.add_argument("--device", choices=DEVICES, default="cpu", help="default: cpu")
+    _add_compile(parser, "render")
+    add_seed(parser, "agent init and episode seeds (default 0)")
+    add_threads(parser)
+    add_json(parser)
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    from cuprl.bench.evaluation import bench_eval
+
+    with torch_threads(args.threads):
+        r = bench_eval(
+            algo=args.algo,
+            preset=args.preset,
+            episodes=args.episodes,
+            world=args.world,
+            scenario=args.scenario,
+            batch_size=args.batch_size,
+            device=args.device,
+            seed=args.seed,
+            max_steps=args.max_steps,
+            compile=args.compile,
+        )
+    load = r["machine"]["other_cpu_load_cores"]
+    print(
+        f"eval {r['algo']} ({r['preset']}, {r['image_size']} px) on {r['world']} {r['scenario']}: "
+        f"{r['episodes']} episodes in {r['time_s']:.1f} s ({r['env_steps']} env steps, "
+        f"{r['env_steps_per_s']:.0f}/s; {r['counts']}), batch {r['batch_size']}, {r['device']}"
+        f"{', compiled' if r['compile'] else ''}, "
+        f"other load {'n/a' if load is None else f'{load:.1f}'} cores"
+    )
+    if args.json:
+        write_json(args.json, r)
+    return 0
+
+
+BENCHMARKS = {
+    "sim": ("env-steps/s of the vector env's tensor path", SIM_DESCRIPTION, add_sim_arguments, run_sim),
+    "render": (
+        "frames/s of the camera with and without surface optics (and stereo depth)",
+        RENDER_DESCRIPTION,
+        add_render_arguments,
+        run_render,
+    ),
+    "agent": (
+        "seconds per agent update, replay sampling latency and bytes per transition",
+        AGENT_DESCRIPTION,
+        add_agent_arguments,
+        run_agent,
+    ),
+    "train": (
+        "a training loop end to end: env-steps/s, updates/s, where the wall time goes",
+        TRAIN_DESCRIPTION,
+        add_train_arguments,
+        run_train,
+    ),
+    "eval": (
+        "seconds for evaluation episodes of an untrained agent (paper or tiny preset)",
+        EVAL_DESCRIPTION,
+        add_eval_arguments,
+        run_eval,
+    ),
+}
+"""Subcommand -> (help, description, add_arguments, run)."""
