@@ -453,3 +453,13 @@ def test_control_period_must_be_a_whole_number_of_physics_steps(ctrl_dt_s):
 def test_max_episode_steps_must_be_a_positive_integer(steps):
     with pytest.raises(ConfigError, match="max_episode_steps"):
         SimConfig(max_episode_steps=steps)
+
+
+def test_a_task_with_other_limits_rechecks_the_world() -> None:
+    from cuprl.errors import WorldFileError
+
+    cfg = SimConfig(world="pool4")
+    Simulator(cfg)  # the default task's limits, checked when the world loaded
+    wide = dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, collision_radius_m=2.5))
+    with pytest.raises(WorldFileError, match="scenarios"):
+        Simulator(wide)

@@ -8,6 +8,7 @@ One module per benchmark; the command (:mod:`cuprl.commands.bench`) only parses,
   batch it times); :mod:`cuprl.bench.replay`: its replay sampling latency and bytes per transition;
 - :mod:`cuprl.bench.evaluation`: ``bench eval``, evaluation episodes of an untrained agent;
 - :mod:`cuprl.bench.training`: ``bench train``, a training loop end to end and its time shares;
+- :mod:`cuprl.bench.memory`: ``bench memory``, resident memory over a long run of the vector env;
 - :mod:`cuprl.bench.machine`: the machine, device and load every result carries.
 
 Importing this package loads nothing else; each module imports what it measures.

@@ -81,3 +81,13 @@ def other_load_cores(start: tuple[float | None, float], elapsed_s: float) -> flo
 def utc_timestamp() -> str:
     """Now, UTC, ISO 8601 to the second (each result's ``timestamp``)."""
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def rss_mb() -> float | None:
+    """This process's resident set size in MB (10^6 bytes), or None where /proc is missing."""
+    try:
+        with open("/proc/self/statm") as f:
+            pages = int(f.read().split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return pages * os.sysconf("SC_PAGE_SIZE") / 1e6

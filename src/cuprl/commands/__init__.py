@@ -12,7 +12,7 @@ command          module
 ``reproduce``    :mod:`~cuprl.commands.reproduce`: the paper's grid of algorithms x seeds (resumable)
 ``export``       :mod:`~cuprl.commands.export`: a run's actor to ONNX / TorchScript, parity-checked
 ``demo``         :mod:`~cuprl.commands.demo`: train, evaluate and report a small agent beside a pilot
-``bench``        :mod:`~cuprl.commands.bench`: ``sim``, ``render``, ``agent``, ``train``, ``eval``
+``bench``        :mod:`~cuprl.commands.bench`: ``sim``, ``render``, ``agent``, ``train``, ``eval``, ``memory``
 ``ros-node``     :mod:`~cuprl.commands.ros_node`: an exported policy on a vehicle over ROS 1
 ``ros-sim``      :mod:`~cuprl.commands.ros_sim`: the simulator as a ROS 1 robot
 =============== =========================================================================================
@@ -79,3 +79,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = " ".join(str(exc).split("\n"))
         print(f"error: {message}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: what was written stays (atomic checkpoints, flushed rows)
+        print("interrupted (a training run continues with --resume OUT)", file=sys.stderr)
+        return 130

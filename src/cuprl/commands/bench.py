@@ -16,6 +16,7 @@ from cuprl.commands.options import (
     add_seed,
     add_set,
     add_threads,
+    call_with_args,
     torch_threads,
     write_json,
 )
@@ -86,17 +87,7 @@ def run_sim(args: argparse.Namespace) -> int:
     results = []
     with torch_threads(args.threads):
         for n in args.num_envs:
-            r = bench_sim(
-                num_envs=n,
-                steps=args.steps,
-                world=args.world,
-                device=args.device,
-                compile=args.compile,
-                dynamics=args.dynamics,
-                image_size=args.image_size,
-                warmup_steps=args.warmup_steps,
-                seed=args.seed,
-            )
+            r = call_with_args(bench_sim, args, num_envs=n)
             warm = f"compile {r['compile_s']:.1f} s" if args.compile else f"warm-up {r['warmup_s']:.1f} s"
             print(
                 f"sim  N={n:<5d} {r['env_steps_per_s']:10.1f} env-steps/s {r['step_ms']:8.1f} ms/step  "
@@ -144,16 +135,7 @@ def run_render(args: argparse.Namespace) -> int:
     results = []
     with torch_threads(args.threads):
         for n in args.num_envs:
-            r = bench_render(
-                num_envs=n,
-                frames=args.frames,
-                world=args.world,
-                device=args.device,
-                compile=args.compile,
-                image_size=args.image_size,
-                stereo=args.stereo,
-                seed=args.seed,
-            )
+            r = call_with_args(bench_render, args, num_envs=n)
             off, on = r["optics_off"], r["optics_on"]
             line = (
                 f"render N={n:<5d} optics off {off['frames_per_s']:9.1f} frames/s, "
@@ -283,18 +265,7 @@ def run_eval(args: argparse.Namespace) -> int:
     from cuprl.bench.evaluation import bench_eval
 
     with torch_threads(args.threads):
-        r = bench_eval(
-            algo=args.algo,
-            preset=args.preset,
-            episodes=args.episodes,
-            world=args.world,
-            scenario=args.scenario,
-            batch_size=args.batch_size,
-            device=args.device,
-            seed=args.seed,
-            max_steps=args.max_steps,
-            compile=args.compile,
-        )
+        r = call_with_args(bench_eval, args)
     load = r["machine"]["other_cpu_load_cores"]
     print(
         f"eval {r['algo']} ({r['preset']}, {r['image_size']} px) on {r['world']} {r['scenario']}: "
@@ -302,6 +273,45 @@ def run_eval(args: argparse.Namespace) -> int:
         f"{r['env_steps_per_s']:.0f}/s; {r['counts']}), batch {r['batch_size']}, {r['device']}"
         f"{', compiled' if r['compile'] else ''}, "
         f"other load {'n/a' if load is None else f'{load:.1f}'} cores"
+    )
+    if args.json:
+        write_json(args.json, r)
+    return 0
+
+
+# ---------------------------------------------------------------------- bench memory
+MEMORY_DESCRIPTION = (
+    "Resident memory (RSS) of the vector env over a long run: --num-envs envs step --env-steps env steps "
+    "in all with random actions (camera on at --image-size), RSS sampled --samples times. Prints the "
+    "growth after the first tenth of the run and its slope in MB per million env steps (a training run "
+    "logs the same figure as sys/rss_mb in metrics.csv)."
+)
+
+
+def add_memory_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--env-steps", type=positive_int, default=1_000_000, help="env steps in all (default 1000000)"
+    )
+    parser.add_argument("--num-envs", type=positive_int, default=64, help="N (default 64)")
+    parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
+    parser.add_argument("--image-size", type=_image_size, default=32, help="camera pixels (default 32)")
+    parser.add_argument("--samples", type=positive_int, default=20, help="RSS samples (default 20)")
+    parser.add_argument("--device", choices=DEVICES, default="cpu", help="default: cpu")
+    add_seed(parser, "env and action seed (default 0)")
+    add_threads(parser)
+    add_json(parser)
+
+
+def run_memory(args: argparse.Namespace) -> int:
+    from cuprl.bench.memory import bench_memory
+
+    with torch_threads(args.threads):
+        r = call_with_args(bench_memory, args)
+    rss, slope = r["rss_mb"], r["slope_mb_per_million"]
+    print(
+        f"memory N={r['num_envs']} over {r['env_steps']:,} env steps ({r['env_steps_per_s']:.0f}/s): RSS "
+        f"{rss[0]:.0f} -> {rss[-1]:.0f} MB (max {max(rss):.0f}); growth after the first tenth "
+        f"{r['growth_mb']:+.1f} MB, slope {'n/a' if slope is None else f'{slope:+.2f}'} MB per million"
     )
     if args.json:
         write_json(args.json, r)
@@ -333,6 +343,12 @@ BENCHMARKS = {
         EVAL_DESCRIPTION,
         add_eval_arguments,
         run_eval,
+    ),
+    "memory": (
+        "resident memory of the vector env over a long run (a leak shows as growth)",
+        MEMORY_DESCRIPTION,
+        add_memory_arguments,
+        run_memory,
     ),
 }
 """Subcommand -> (help, description, add_arguments, run)."""

@@ -8,7 +8,9 @@ Nothing here imports torch until a command runs.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,7 @@ __all__ = [
     "add_set",
     "add_threads",
     "add_topic_arguments",
+    "call_with_args",
     "torch_threads",
     "write_json",
 ]
@@ -83,6 +86,14 @@ def add_topic_arguments(parser: argparse.ArgumentParser) -> None:
         "--cmd-topic", default=topics.CMD_VEL_TOPIC, help="velocity command topic (default: %(default)s)"
     )
     parser.add_argument("--goal-topic", default=topics.GOAL_TOPIC, help="goal topic (default: %(default)s)")
+
+
+def call_with_args(fn: Callable[..., Any], args: argparse.Namespace, **given: Any) -> Any:
+    """``fn(**kwargs)`` with each of its parameters taken from the option of the same name (``given``
+    first): the benchmarks' and commands' keyword names are their options' names."""
+    names = inspect.signature(fn).parameters
+    kwargs = {name: getattr(args, name) for name in names if hasattr(args, name)}
+    return fn(**{**kwargs, **given})
 
 
 def write_json(path: str, result: Any) -> None:

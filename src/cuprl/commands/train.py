@@ -23,7 +23,11 @@ DESCRIPTION = (
     "stopped run from its last checkpoint (optionally to a new --steps): the agent, counters and RNG states "
     "are restored, CSV rows written after the checkpoint are dropped, and the replay buffer is restored "
     "from replay.pt when it is of the checkpoint's step, else refilled with update_after_steps random-action "
-    "transitions (recorded in config.json's resumes). --out must not already hold a run."
+    "transitions (recorded in config.json's resumes). --out must not hold a run with a checkpoint; the "
+    "files of a start that never reached one are moved to OUT/aborted-<time>/. A world given as a file is "
+    "copied into the run directory (world.toml), which every later reader uses. Checkpoints hold tensors "
+    "and plain data only (read with torch.load(weights_only=True)). A full disk stops the run with one "
+    "error line; the last checkpoint and the rows written before are kept."
 )
 
 

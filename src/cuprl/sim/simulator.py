@@ -29,6 +29,7 @@ from cuprl.sim.range_sensor import RangeSensor, RangeSensorConfig
 from cuprl.sim.stereo import StereoConfig, StereoDepth
 from cuprl.sim.task import TaskConfig
 from cuprl.sim.world import World, load_world
+from cuprl.sim.world_checks import VehicleLimits, check_world
 
 DEPTH_SOURCES = ("render", "stereo")
 
@@ -205,6 +206,9 @@ class Simulator:
         self.cfg = cfg
         self.device = torch.device(device)
         self.world = world if world is not None else load_world(cfg.world)
+        limits = VehicleLimits.from_task(cfg.task)
+        if limits != VehicleLimits():  # load_world checked the default task's limits; these differ
+            check_world(self.world, limits)
         if cfg.task.scenario is not None and cfg.task.scenario not in self.world.scenarios:
             raise ConfigError(
                 f"world '{self.world.name}' has no scenario '{cfg.task.scenario}'; "

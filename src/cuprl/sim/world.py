@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from cuprl.errors import WorldFileError
+from cuprl.errors import ShapeError, WorldFileError
 from cuprl.sim.world_checks import (
     FLOAT32_MAX,
     KINDS,
@@ -244,7 +244,7 @@ def rpy_to_matrix(rpy: Sequence[float] | np.ndarray) -> np.ndarray:
     """
     a = np.asarray(rpy, dtype=np.float64)
     if a.shape[-1:] != (3,):
-        raise ValueError(f"rpy must have shape (..., 3), got {a.shape}")
+        raise ShapeError(f"rpy must have shape (..., 3), got {a.shape}")
     cr, cp, cy = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])
     sr, sp, sy = np.sin(a[..., 0]), np.sin(a[..., 1]), np.sin(a[..., 2])
     rows = [

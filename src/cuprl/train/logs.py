@@ -34,6 +34,7 @@ KNOWN_METRICS = (
     "eval/arrivals",
     "eval/collision",
     "eval/length",
+    "sys/rss_mb",
 )
 """CSV columns written up front after ``BASE_COLUMNS``; a new key later extends the header."""
 
@@ -74,8 +75,14 @@ class CsvLog:
                 old = list(csv.DictReader(f))
             self.columns += new
             self._rewrite(old)
-        self.writer.writerow({key: _fmt(v) for key, v in row.items()})
-        self.file.flush()
+        try:
+            self.writer.writerow({key: _fmt(v) for key, v in row.items()})
+            self.file.flush()
+        except OSError as exc:
+            raise CheckpointError(
+                f"cannot write a row to {self.path}: {exc} (is the disk full? free space, then --resume: the "
+                f"{self.rows} rows written before and the last checkpoint are intact)"
+            ) from exc
         self.rows += 1
 
     def close(self) -> None:

@@ -49,6 +49,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+import cuprl
+from cuprl.bench.machine import rss_mb
 from cuprl.errors import CuprlError
 from cuprl.evaluate.episodes import run_episodes
 from cuprl.sim.world import SCENARIOS
@@ -60,8 +62,10 @@ from cuprl.train.rundir import (
     CHECKPOINT_FORMAT,
     METRICS_FILE,
     REPLAY_FILE,
+    load_tensors,
     open_run,
     record_resume,
+    run_world,
     write_checkpoint,
 )
 
@@ -131,7 +135,6 @@ class _Run:
     ):
         import gymnasium
 
-        import cuprl  # noqa: F401  (registers cuprl/HUAUVNav-v0)
         from cuprl.agents import Agent
         from cuprl.envs.huauv_nav import resolve_device
         from cuprl.replay import ReplayBuffer
@@ -142,6 +145,8 @@ class _Run:
         s = cfg.schedule
         k = s.num_envs
 
+        world = run_world(cfg, out)
+
         def make_env(n: int, evaluation: bool, **shortcuts: Any):
             return gymnasium.make_vec(
                 "cuprl/HUAUVNav-v0",
@@ -149,6 +154,7 @@ class _Run:
                 vectorization_mode="vector_entry_point",
                 device=self.device,
                 **cfg.env_kwargs(evaluation),
+                world=world,  # a world file: the run directory's copy (rundir.RUN_WORLD)
                 **shortcuts,
             )
 
@@ -172,7 +178,8 @@ class _Run:
             self._restore(state)
         self.timer = timer if timer is not None else PhaseTimer(None)
         self.csv = CsvLog(out / METRICS_FILE, self.csv_rows)
-        self.tb = tensorboard_writer(out / "tb", purge_step=self.step if state is not None else None)
+        # Resumed: drop events after the checkpoint's step, keep its own row (the CSV keeps it too).
+        self.tb = tensorboard_writer(out / "tb", purge_step=self.step + 1 if state is not None else None)
         self.bar = Progress(s.steps, self.step) if bar else None
         self.pending: dict[str, list[float]] = {}
         self.last: dict[str, float] = {}
@@ -233,7 +240,7 @@ class _Run:
         if not path.is_file():
             return False
         try:
-            saved = torch.load(path, map_location=self.device, weights_only=False)
+            saved = load_tensors(path, map_location=self.device)
             if int(saved["step"]) != self.step:  # from another checkpoint than the one resumed
                 return False
             # A new --steps changes only β's annealing horizon (derived from the schedule).
@@ -311,14 +318,17 @@ class _Run:
         now = time.perf_counter()
         row = {key: float(np.mean(v)) for key, v in self.pending.items() if v}
         row.update(self.episodes.flush())
+        # The process's memory, to show it stays flat over a long run (issue 14); logged, not a metric.
+        system = {"sys/rss_mb": rss} if (rss := rss_mb()) is not None else {}
         self.pending = {}
         self.elapsed_s = self.elapsed_at_start + (now - self.t_start)
         speed = (self.step - self.step_row) / max(now - self.t_row, 1e-9)
         self.t_row, self.step_row = now, self.step
-        self.csv.write({"step": self.step, "time_s": round(self.elapsed_s, 3), "steps_per_s": speed, **row})
+        timing = {"step": self.step, "time_s": round(self.elapsed_s, 3), "steps_per_s": speed}
+        self.csv.write({**timing, **row, **system})
         self.csv_rows = self.csv.rows
         if self.tb is not None:
-            for key, value in {"perf/steps_per_s": speed, **row}.items():
+            for key, value in {"perf/steps_per_s": speed, **row, **system}.items():
                 self.tb.add_scalar(key, value, self.step)
         self.last.update(row)
         if self.logger is not None:
@@ -357,6 +367,7 @@ class _Run:
     def _state(self) -> dict[str, Any]:
         return {
             "format": CHECKPOINT_FORMAT,
+            "cuprl_version": cuprl.__version__,
             "config": config_dict(self.cfg),
             "step": self.step,
             "updates": self.updates,
@@ -370,7 +381,7 @@ class _Run:
             "rng": {
                 "torch": torch.get_rng_state(),
                 "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-                "numpy": np.random.get_state(),  # noqa: NPY002
+                "numpy": _numpy_state_to_tensors(np.random.get_state()),  # noqa: NPY002
                 "python": random.getstate(),
                 "actions": self.action_gen.get_state(),
                 "replay": self.replay.generator.get_state(),
@@ -390,7 +401,7 @@ class _Run:
         torch.set_rng_state(rng["torch"])
         if rng.get("cuda") is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(rng["cuda"])
-        np.random.set_state(rng["numpy"])  # noqa: NPY002
+        np.random.set_state(_numpy_state_from_tensors(rng["numpy"]))  # noqa: NPY002
         random.setstate(rng["python"])
         self.action_gen.set_state(rng["actions"].cpu())
         self.replay.generator.set_state(rng["replay"].cpu())
@@ -481,6 +492,19 @@ class PhaseTimer:
         finally:
             sync_device(self.device)
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+
+
+def _numpy_state_to_tensors(state: tuple) -> tuple:
+    """NumPy's legacy RNG state with its key array as a tensor: checkpoints hold tensors and plain data."""
+    name, keys, pos, has_gauss, cached = state
+    return (name, torch.from_numpy(keys.astype(np.int64)), int(pos), int(has_gauss), float(cached))
+
+
+def _numpy_state_from_tensors(state: tuple) -> tuple:
+    """The inverse of :func:`_numpy_state_to_tensors`; a format-1 checkpoint's array passes through."""
+    name, keys, pos, has_gauss, cached = state
+    keys = keys.numpy() if isinstance(keys, torch.Tensor) else np.asarray(keys)
+    return (name, keys.astype(np.uint32), pos, has_gauss, cached)
 
 
 def _crossed(step: int, k: int, every: int) -> bool:

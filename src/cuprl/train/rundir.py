@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import re
 from pathlib import Path
 from typing import Any
 
@@ -27,27 +28,44 @@ CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "chec
 BEST_FILE, REPLAY_FILE, EVAL_DIR = "best.pt", "replay.pt", "eval"
 CHECKPOINTS = {"last": CHECKPOINT_FILE, "best": BEST_FILE}
 """``load_agent(which=...)`` / ``cuprl evaluate --checkpoint``: the run's last or best-evaluated agent."""
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2
+"""2: tensors and plain data only (read with ``weights_only=True``); 1 (before 2026-12-17) kept NumPy's
+RNG state as an array, which is read with NumPy's array constructors allowed and nothing else."""
+READABLE_FORMATS = (1, 2)
+RUN_WORLD = "world"
+"""A run trained on a world *file* keeps a copy, ``RUN_WORLD`` + its suffix, in the run directory; every
+reader of the run uses the copy, so the directory is self-contained (``config.json`` keeps the path as
+given, for the record)."""
+SET_ASIDE = "aborted-"
+"""Prefix of the folder an unfinished start's files are moved to when a fresh start reuses ``--out``."""
 
 
 def open_run(cfg: RunConfig | None, out: Path, resume: bool, steps: int | None):
-    """Check and prepare ``out``; returns the config and the checkpoint state (None for a new run)."""
+    """Check and prepare ``out``; returns the config and the checkpoint state (None for a new run).
+
+    A new run refuses a directory with a checkpoint (resume it instead). A directory with a run's files
+    but no checkpoint (a start that failed or was killed before its first checkpoint) does not block a
+    fresh start: those files are moved, not deleted, to ``out/aborted-<UTC time>/``.
+    """
     config_path, ckpt_path = out / CONFIG_FILE, out / CHECKPOINT_FILE
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a directory: choose a directory for the run")
     if not resume:
         if cfg is None:
             raise ConfigError("train: a new run needs a RunConfig (cfg=None only with resume=True)")
         if steps is not None:
             cfg = with_steps(cfg, steps)
-        existing = [p.name for p in (config_path, ckpt_path, out / METRICS_FILE) if p.exists()]
-        if existing:
+        if ckpt_path.exists():
             raise ConfigError(
-                f"{out} already holds a run ({', '.join(existing)}); continue it with --resume {out} "
+                f"{out} already holds a run ({CHECKPOINT_FILE}); continue it with --resume {out} "
                 "(train(..., resume=True)) or choose a new --out directory"
             )
+        _set_aside_unfinished(out)
         out.mkdir(parents=True, exist_ok=True)
         _write_config(config_path, cfg)
+        _keep_world(cfg, out)
         return cfg, None
-    saved, state = read_checkpoint(out)
+    saved, state = read_checkpoint(out, resolve_world=False)
     if cfg is not None:
         diff = differences(cfg, saved)
         if diff:
@@ -65,6 +83,57 @@ def open_run(cfg: RunConfig | None, out: Path, resume: bool, steps: int | None):
         )
     _write_config(config_path, saved)  # a new --steps becomes the run's total
     return saved, state
+
+
+def _set_aside_unfinished(out: Path) -> Path | None:
+    """Move the files of a start without a checkpoint into ``out/aborted-<time>/``; returns that folder."""
+    names = (CONFIG_FILE, METRICS_FILE, BEST_FILE, REPLAY_FILE, "tb")
+    found = [out / n for n in names if (out / n).exists()]
+    if not found:
+        return None
+    import datetime
+
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")
+    aside = out / f"{SET_ASIDE}{stamp}"
+    aside.mkdir()
+    for path in found:
+        os.replace(path, aside / path.name)
+    return aside
+
+
+def _is_world_file(world: str) -> bool:
+    from cuprl.sim.world import list_worlds
+
+    return world not in list_worlds()
+
+
+def _keep_world(cfg: RunConfig, out: Path) -> None:
+    """Copy a world file into the run directory (:data:`RUN_WORLD`)."""
+    if _is_world_file(cfg.world):
+        import shutil
+
+        from cuprl.sim.world import load_world
+
+        load_world(cfg.world)  # a broken world file fails here, with the world error, not mid-run
+        source = Path(cfg.world)
+        shutil.copyfile(source, out / f"{RUN_WORLD}{source.suffix}")
+
+
+def run_world(cfg: RunConfig, run_dir: Path) -> str:
+    """The world the run in ``run_dir`` flies: its directory's copy of a world file, else ``cfg.world``."""
+    return _use_run_world(cfg, run_dir).world
+
+
+def _use_run_world(cfg: RunConfig, run_dir: Path) -> RunConfig:
+    """``cfg`` with its world file replaced by the run directory's copy, where there is one."""
+    if not _is_world_file(cfg.world):
+        return cfg
+    copies = sorted(Path(run_dir).glob(f"{RUN_WORLD}.*"))
+    if not copies:
+        return cfg  # a run trained before run directories kept their world: the path as given
+    import dataclasses
+
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, world=str(copies[0])))
 
 
 def _write_config(path: Path, cfg: RunConfig) -> None:
@@ -99,19 +168,26 @@ def write_checkpoint(run_dir: Path, state: dict[str, Any], name: str = CHECKPOIN
             import torch
 
             torch.save(state, tmp)
-    except OSError as exc:
+    except (OSError, RuntimeError) as exc:  # torch.save's writer reports a full disk as a RuntimeError
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise CheckpointError(
-            f"cannot write the checkpoint {path}: {exc} (free disk space or choose another --out); the "
-            "previous checkpoint, if any, is intact"
+            f"cannot write the checkpoint {path}: {first} (is the disk full? free space or choose another "
+            "--out, then --resume); the previous checkpoint, if any, is intact"
         ) from exc
     return path
 
 
-def read_checkpoint(run_dir: str | os.PathLike, which: str = "last") -> tuple[RunConfig, dict[str, Any]]:
+def read_checkpoint(
+    run_dir: str | os.PathLike, which: str = "last", resolve_world: bool = True
+) -> tuple[RunConfig, dict[str, Any]]:
     """The run's config and checkpoint state (tensors on the CPU).
+
+    The file is read with ``torch.load(weights_only=True)``: tensors and plain data only, so reading a
+    checkpoint never runs code from it.
 
     Args:
         which: ``last`` (``checkpoint.pt``) or ``best`` (``best.pt``, the best evaluation so far).
+        resolve_world: give the config the run directory's copy of its world file (:data:`RUN_WORLD`).
 
     Raises:
         CheckpointError: no checkpoint, an unreadable one, or another checkpoint format.
@@ -128,22 +204,69 @@ def read_checkpoint(run_dir: str | os.PathLike, which: str = "last") -> tuple[Ru
         hint = (
             "is it a run directory of `cuprl train`?"
             if not (Path(run_dir) / CONFIG_FILE).is_file()
-            else ("the run wrote none yet (one is written every checkpoint_every_steps)")
+            else (
+                "the run stopped before its first checkpoint (one is written every "
+                "checkpoint_every_steps); start it again without --resume: the unfinished start's files "
+                "are set aside"
+            )
         )
         raise CheckpointError(f"no checkpoint at {ckpt_path}: {hint}")
+    state = load_tensors(ckpt_path)
     try:
-        import torch
-
-        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        saved = config_from_dict(state["config"], f"{ckpt_path}: config")
         fmt = state["format"]
-    except (OSError, RuntimeError, KeyError, TypeError, EOFError, ValueError, pickle.UnpicklingError) as exc:
-        raise CheckpointError(f"cannot read the checkpoint {ckpt_path}: {exc}") from exc
-    if fmt != CHECKPOINT_FORMAT:
+        if fmt not in READABLE_FORMATS:
+            writer = state.get("cuprl_version", "?")
+            readable = ", ".join(map(str, READABLE_FORMATS))
+            raise CheckpointError(
+                f"{ckpt_path}: checkpoint format {fmt!r} (written by cuprl {writer}); this cuprl "
+                f"({_version()}) reads formats {readable}: evaluate it with the cuprl that wrote it, or "
+                "train again"
+            )
+        saved = config_from_dict(state["config"], f"{ckpt_path}: config")
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise CheckpointError(f"cannot read the checkpoint {ckpt_path}: missing or malformed {exc}") from exc
+    return (_use_run_world(saved, Path(run_dir)) if resolve_world else saved), state
+
+
+def load_tensors(path: Path, map_location: Any = "cpu") -> dict[str, Any]:
+    """A file written by :func:`write_checkpoint`, read with ``weights_only=True``.
+
+    NumPy's array constructors are allowed too (format-1 checkpoints hold NumPy's RNG state as an
+    array); no other class or function is.
+
+    Raises:
+        CheckpointError: unreadable, truncated, or referring to code (a class or function) that a
+            weights-only load refuses, e.g. a checkpoint pickled by another program or an older cuprl.
+    """
+    import numpy as np
+    import torch
+
+    numpy_data = [np.ndarray, np.dtype, type(np.dtype(np.uint32)), np._core.multiarray._reconstruct]
+    try:
+        with torch.serialization.safe_globals(numpy_data):
+            state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        found = re.search(r"GLOBAL (\S+)", str(exc))
+        if found is None:  # not a pickle torch can read: truncated, or not a checkpoint at all
+            reason = [line.strip() for line in str(exc).splitlines() if line.strip()]
+            detail = next((r for r in reason if r.startswith("Unsupported")), reason[-1] if reason else "")
+            raise CheckpointError(f"cannot read the checkpoint {path}: {detail[:200]}") from exc
         raise CheckpointError(
-            f"{ckpt_path}: checkpoint format {fmt!r}; this version reads {CHECKPOINT_FORMAT}"
-        )
-    return saved, state
+            f"{path} refers to code a safe (weights-only) load refuses ({found.group(1)}): it was not "
+            f"written by this cuprl ({_version()}); evaluate it with the cuprl that wrote it, or train again"
+        ) from exc
+    except (OSError, RuntimeError, EOFError, ValueError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise CheckpointError(f"cannot read the checkpoint {path}: {first}") from exc
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path} is not a cuprl checkpoint (it holds a {type(state).__name__})")
+    return state
+
+
+def _version() -> str:
+    from cuprl import __version__
+
+    return __version__
 
 
 def load_agent(run_dir: str | os.PathLike, device: str = "cpu", which: str = "last"):
