@@ -3,13 +3,13 @@
 # scenarios of its training world and of the test world (200 episodes each), then `cuprl report`.
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
-# Groups: sac_pool4 cuprl_pool4 cuprl_empty image_empty report
+# Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty report
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-GROUPS_TO_RUN=("${@:-sac_pool4 cuprl_pool4 cuprl_empty image_empty report}")
+GROUPS_TO_RUN=("${@:-sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty report}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
        --set schedule.checkpoint_every_steps=16000)
@@ -37,6 +37,14 @@ cuprl_pool4() {  # CUPRL (RGB + pose at test time) on pool4: 64 000 steps
     train cuprl pool4 cuprl_pool4 0 64000 --set schedule.eval_every_steps=8000 \
         --set schedule.checkpoint_every_steps=8000
     for run in "$OUT"/cuprl_pool4/seed*; do evaluate "$run" pool4; evaluate "$run" pool4-test; done
+}
+
+cuprl_pool4_96k() {  # CUPRL on pool4, three seeds, 96 000 steps each (~25 min on one core)
+    for seed in 0 1 2; do
+        train cuprl pool4 cuprl_pool4_96k "$seed" 96000
+        evaluate "$OUT/cuprl_pool4_96k/seed$seed" pool4
+        evaluate "$OUT/cuprl_pool4_96k/seed$seed" pool4-test
+    done
 }
 
 cuprl_empty() {  # the demo's recipe: CUPRL on empty, 12 000 steps, three seeds
