@@ -45,6 +45,27 @@ def _cfg(steps: int, world: str = "empty", algo: str = "sac"):
     return make_config("tiny", TINY, algo=algo, world=world, steps=steps, seed=0, device="cpu")
 
 
+def _train_argv(run: Path, steps: int, *more: str) -> list[str]:
+    """``cuprl train`` of the state sac on empty with the tiny preset, on the CPU."""
+    return [
+        "train",
+        "--algo",
+        "sac",
+        "--world",
+        "empty",
+        "--preset",
+        "tiny",
+        "--steps",
+        str(steps),
+        "--out",
+        str(run),
+        "--device",
+        "cpu",
+        "--no-progress",
+        *more,
+    ]
+
+
 def _steps(run: Path) -> list[int]:
     with (run / "metrics.csv").open(newline="") as f:
         return [int(r["step"]) for r in csv.DictReader(f)]
@@ -70,24 +91,7 @@ def test_a_start_killed_before_its_first_checkpoint_does_not_block_a_fresh_start
 
 def test_kill_9_before_the_first_checkpoint_then_the_same_command_starts_afresh(tmp_path):
     run = tmp_path / "run"
-    argv = [
-        "train",
-        "--algo",
-        "sac",
-        "--world",
-        "empty",
-        "--preset",
-        "tiny",
-        "--steps",
-        "100000",
-        "--out",
-        str(run),
-        "--device",
-        "cpu",
-        "--threads",
-        "1",
-        "--no-progress",
-    ]
+    argv = _train_argv(run, 100000, "--threads", "1")
     argv += [x for item in TINY if "checkpoint" not in item for x in ("--set", item)]
     argv += ["--set", "schedule.checkpoint_every_steps=100000"]
     proc = subprocess.Popen([sys.executable, "-m", "cuprl.cli", *argv], stderr=subprocess.DEVNULL)
@@ -198,25 +202,7 @@ def test_a_full_disk_at_a_checkpoint_keeps_the_previous_one(tmp_path, monkeypatc
 
     monkeypatch.setattr(torch, "save", save)
     sets = [x for item in TINY for x in ("--set", item)]
-    argv = [
-        "train",
-        "--algo",
-        "sac",
-        "--world",
-        "empty",
-        "--preset",
-        "tiny",
-        "--steps",
-        "60",
-        "--out",
-        str(run),
-        "--device",
-        "cpu",
-        "--no-progress",
-        *sets,
-        "--set",
-        "schedule.save_replay=false",
-    ]
+    argv = _train_argv(run, 60, *sets, "--set", "schedule.save_replay=false")
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("error:") == 1 and "Traceback" not in err and "is the disk full?" in err

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 from cuprl.argtypes import positive_int
-from cuprl.commands.options import add_device, add_set, add_threads, torch_threads
+from cuprl.commands.options import add_device, add_episodes, add_set, add_threads, torch_threads
 from cuprl.demo import DEFAULT_EPISODES, DEFAULT_OUT, DEFAULT_STEPS, MANIFEST, PRESET, WORLD
 
 HELP = "train a small CUPRL agent, test it beside a scripted pilot, write a report with GIFs"
@@ -29,12 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--steps", type=positive_int, default=DEFAULT_STEPS, help=f"training steps (default {DEFAULT_STEPS})"
     )
-    parser.add_argument(
-        "--episodes",
-        type=positive_int,
-        default=DEFAULT_EPISODES,
-        help=f"per scenario (default {DEFAULT_EPISODES})",
-    )
+    add_episodes(parser, DEFAULT_EPISODES)
     parser.add_argument(
         "--seed", type=int, default=0, help="training seed; test episode i: SEED + i (default 0)"
     )

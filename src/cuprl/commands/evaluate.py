@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 from cuprl.argtypes import count, positive_int
-from cuprl.commands.options import add_device, add_seed, add_threads, torch_threads
+from cuprl.commands.options import add_device, add_episodes, add_seed, add_threads, torch_threads
 from cuprl.evaluate.protocol import DEFAULT_BATCH, DEFAULT_EPISODES
 from cuprl.evaluate.video import VIDEO_FORMATS
 from cuprl.sim.world import SCENARIOS
@@ -32,12 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", required=True, help="run directory written by `cuprl train`")
     parser.add_argument("--world", help="world name or file (default: the run's world's -test world)")
     parser.add_argument("--scenario", choices=SCENARIOS, help="default: both, air-water then water-air")
-    parser.add_argument(
-        "--episodes",
-        type=positive_int,
-        default=DEFAULT_EPISODES,
-        help=f"per scenario (default {DEFAULT_EPISODES})",
-    )
+    add_episodes(parser, DEFAULT_EPISODES)
     parser.add_argument(
         "--out", help="evaluation directory of one --scenario (default: RUN/eval/<world>_<scenario>/)"
     )

@@ -20,6 +20,7 @@ from cuprl.threads import torch_threads
 __all__ = [
     "DEVICES",
     "add_device",
+    "add_episodes",
     "add_json",
     "add_seed",
     "add_set",
@@ -52,6 +53,15 @@ def add_device(parser: argparse.ArgumentParser, default: str | None = "auto") ->
 def add_seed(parser: argparse.ArgumentParser, help: str, default: int | None = 0) -> None:
     """``--seed N`` with what it seeds in ``help``."""
     parser.add_argument("--seed", type=int, default=default, help=help)
+
+
+def add_episodes(parser: argparse.ArgumentParser, default: int) -> None:
+    """``--episodes N``: evaluation episodes per scenario."""
+    from cuprl.argtypes import positive_int
+
+    parser.add_argument(
+        "--episodes", type=positive_int, default=default, help=f"per scenario (default {default})"
+    )
 
 
 def add_json(parser: argparse.ArgumentParser) -> None:
