@@ -1,4 +1,4 @@
-"""``cuprl bench sim|render|agent|train|eval``: the benchmarks of :mod:`cuprl.bench` (SPEC §10).
+"""``cuprl bench sim|render|agent|train|eval|memory``: the benchmarks of :mod:`cuprl.bench` (SPEC §10).
 
 Each subcommand parses its options, calls one measurement and prints one line per result; ``--json``
 writes the result too. Every figure carries its machine, device and the other processes' load.
@@ -7,6 +7,8 @@ writes the result too. Every figure carries its machine, device and the other pr
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 
 from cuprl.agents.config import ALGORITHMS
 from cuprl.argtypes import int_in, positive_int
@@ -31,16 +33,26 @@ _COMPILE_HELP = "under torch.compile (default: --no-compile)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The five benchmarks as subcommands."""
+    """The benchmarks of :data:`BENCHMARKS` as subcommands."""
     sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
-    for name, (help_, description, add, run_) in BENCHMARKS.items():
-        bench = sub.add_parser(name, help=help_, description=description)
-        add(bench)
-        bench.set_defaults(func=run_)
+    for name, bench in BENCHMARKS.items():
+        bench.add_arguments(sub.add_parser(name, help=bench.help, description=bench.description))
 
 
-def run(args: argparse.Namespace) -> int:  # each subcommand sets its own func
-    return args.func(args)
+def run(args: argparse.Namespace) -> int:
+    """Measure with ``--threads`` torch threads, print a line per result, write ``--json`` (one object,
+    or a list for several results)."""
+    bench = BENCHMARKS[args.bench]
+    results = []
+    with torch_threads(args.threads):
+        for result in bench.measure(args):
+            print(bench.describe(result), flush=True)
+            results.append(result)
+    if args.json:
+        write_json(args.json, results[0] if len(results) == 1 else results)
+    if bench.finish is not None:
+        bench.finish(args, results)
+    return 0
 
 
 def _add_compile(parser: argparse.ArgumentParser, what: str) -> None:
@@ -81,26 +93,28 @@ def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--markdown", help="add/replace the result rows in this Markdown file's table")
 
 
-def run_sim(args: argparse.Namespace) -> int:
-    from cuprl.bench.sim import bench_sim, update_markdown
+def measure_sim(args: argparse.Namespace) -> Iterator[dict]:
+    """One result per ``--num-envs`` value, each as soon as it is measured."""
+    from cuprl.bench.sim import bench_sim
 
-    results = []
-    with torch_threads(args.threads):
-        for n in args.num_envs:
-            r = call_with_args(bench_sim, args, num_envs=n)
-            warm = f"compile {r['compile_s']:.1f} s" if args.compile else f"warm-up {r['warmup_s']:.1f} s"
-            print(
-                f"sim  N={n:<5d} {r['env_steps_per_s']:10.1f} env-steps/s {r['step_ms']:8.1f} ms/step  "
-                f"({r['world']}, {r['dynamics']}, {r['device']}, "
-                f"{'compiled' if args.compile else 'eager'}, {warm})",
-                flush=True,
-            )
-            results.append(r)
-    if args.json:
-        write_json(args.json, results[0] if len(results) == 1 else results)
+    for n in args.num_envs:
+        yield call_with_args(bench_sim, args, num_envs=n)
+
+
+def describe_sim(r: dict) -> str:
+    warm = f"compile {r['compile_s']:.1f} s" if r["compile"] else f"warm-up {r['warmup_s']:.1f} s"
+    return (
+        f"sim  N={r['num_envs']:<5d} {r['env_steps_per_s']:10.1f} env-steps/s {r['step_ms']:8.1f} ms/step  "
+        f"({r['world']}, {r['dynamics']}, {r['device']}, {'compiled' if r['compile'] else 'eager'}, {warm})"
+    )
+
+
+def markdown_sim(args: argparse.Namespace, results: list[dict]) -> None:
+    """``--markdown``: add or replace the results' rows in that file's table."""
+    from cuprl.bench.sim import update_markdown
+
     if args.markdown:
         print(f"updated {update_markdown(args.markdown, results)}")
-    return 0
 
 
 # ---------------------------------------------------------------------- bench render
@@ -129,29 +143,26 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     add_json(parser)
 
 
-def run_render(args: argparse.Namespace) -> int:
+def measure_render(args: argparse.Namespace) -> Iterator[dict]:
+    """One result per ``--num-envs`` value, each as soon as it is measured."""
     from cuprl.bench.render import bench_render
 
-    results = []
-    with torch_threads(args.threads):
-        for n in args.num_envs:
-            r = call_with_args(bench_render, args, num_envs=n)
-            off, on = r["optics_off"], r["optics_on"]
-            line = (
-                f"render N={n:<5d} optics off {off['frames_per_s']:9.1f} frames/s, "
-                f"on {on['frames_per_s']:9.1f} frames/s: on/off time {r['optics_ratio']:.2f}x"
-            )
-            if r["stereo"] is not None:
-                st = r["stereo"]
-                line += (
-                    f"; stereo {st['frames_per_s']:.1f} frames/s (render {st['render_ms']:.0f} ms + match "
-                    f"{st['match_ms']:.0f} ms per batch)"
-                )
-            print(line, flush=True)
-            results.append(r)
-    if args.json:
-        write_json(args.json, results[0] if len(results) == 1 else results)
-    return 0
+    for n in args.num_envs:
+        yield call_with_args(bench_render, args, num_envs=n)
+
+
+def describe_render(r: dict) -> str:
+    off, on, st = r["optics_off"], r["optics_on"], r["stereo"]
+    line = (
+        f"render N={r['num_envs']:<5d} optics off {off['frames_per_s']:9.1f} frames/s, "
+        f"on {on['frames_per_s']:9.1f} frames/s: on/off time {r['optics_ratio']:.2f}x"
+    )
+    if st is not None:
+        line += (
+            f"; stereo {st['frames_per_s']:.1f} frames/s (render {st['render_ms']:.0f} ms + match "
+            f"{st['match_ms']:.0f} ms per batch)"
+        )
+    return line
 
 
 # ---------------------------------------------------------------------- bench agent
@@ -167,7 +178,14 @@ def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--algo", default="cuprl", choices=tuple(ALGORITHMS), help="algorithm (default: cuprl)"
     )
-    parser.add_argument("--batch", type=positive_int, default=170, help="batch size (default 170, ref code)")
+    parser.add_argument(
+        "--batch",
+        dest="batch_size",
+        metavar="BATCH",
+        type=positive_int,
+        default=170,
+        help="batch size (default 170, ref code)",
+    )
     parser.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
     parser.add_argument(
         "--capacity", type=positive_int, default=100_000, help="replay capacity (default 100000)"
@@ -178,22 +196,19 @@ def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     add_json(parser)
 
 
-def run_agent(args: argparse.Namespace) -> int:
+def measure_agent(args: argparse.Namespace) -> Iterable[dict]:
     from cuprl.bench.agent import bench_agent
 
-    with torch_threads(args.threads):
-        result = bench_agent(
-            args.algo, args.batch, args.image_size, args.capacity, args.device, repeats=args.repeats
-        )
-    ratio = result["update_to_encoder_pass"]
+    return [call_with_args(bench_agent, args)]
+
+
+def describe_agent(r: dict) -> str:
+    ratio = r["update_to_encoder_pass"]
     versus = "no encoder" if ratio is None else f"{ratio:.2f}x an encoder forward+backward"
-    print(
-        f"agent {args.algo}: update {result['update_s']:.3f} s ({versus}), sample {result['sample_ms']:.2f} "
-        f"ms for {args.batch}, {result['bytes_per_transition']:,.0f} bytes per transition, {result['device']}"
+    return (
+        f"agent {r['algo']}: update {r['update_s']:.3f} s ({versus}), sample {r['sample_ms']:.2f} ms for "
+        f"{r['batch_size']}, {r['bytes_per_transition']:,.0f} bytes per transition, {r['device']}"
     )
-    if args.json:
-        write_json(args.json, result)
-    return 0
 
 
 # ---------------------------------------------------------------------- bench train
@@ -220,17 +235,16 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     add_json(parser)
 
 
-def run_train(args: argparse.Namespace) -> int:
-    from cuprl.bench.training import bench_train, summary_line
+def measure_train(args: argparse.Namespace) -> Iterable[dict]:
+    from cuprl.bench.training import bench_train
 
-    with torch_threads(args.threads):
-        result = bench_train(
-            args.algo, args.preset, args.seconds, args.set, args.world, args.device, args.seed
-        )
-    print(summary_line(result))
-    if args.json:
-        write_json(args.json, result)
-    return 0
+    return [call_with_args(bench_train, args, sets=args.set)]
+
+
+def describe_train(r: dict) -> str:
+    from cuprl.bench.training import summary_line
+
+    return summary_line(r)
 
 
 # ---------------------------------------------------------------------- bench eval
@@ -261,22 +275,21 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     add_json(parser)
 
 
-def run_eval(args: argparse.Namespace) -> int:
+def measure_eval(args: argparse.Namespace) -> Iterable[dict]:
     from cuprl.bench.evaluation import bench_eval
 
-    with torch_threads(args.threads):
-        r = call_with_args(bench_eval, args)
+    return [call_with_args(bench_eval, args)]
+
+
+def describe_eval(r: dict) -> str:
     load = r["machine"]["other_cpu_load_cores"]
-    print(
+    return (
         f"eval {r['algo']} ({r['preset']}, {r['image_size']} px) on {r['world']} {r['scenario']}: "
         f"{r['episodes']} episodes in {r['time_s']:.1f} s ({r['env_steps']} env steps, "
         f"{r['env_steps_per_s']:.0f}/s; {r['counts']}), batch {r['batch_size']}, {r['device']}"
         f"{', compiled' if r['compile'] else ''}, "
         f"other load {'n/a' if load is None else f'{load:.1f}'} cores"
     )
-    if args.json:
-        write_json(args.json, r)
-    return 0
 
 
 # ---------------------------------------------------------------------- bench memory
@@ -302,53 +315,75 @@ def add_memory_arguments(parser: argparse.ArgumentParser) -> None:
     add_json(parser)
 
 
-def run_memory(args: argparse.Namespace) -> int:
+def measure_memory(args: argparse.Namespace) -> Iterable[dict]:
     from cuprl.bench.memory import bench_memory
 
-    with torch_threads(args.threads):
-        r = call_with_args(bench_memory, args)
+    return [call_with_args(bench_memory, args)]
+
+
+def describe_memory(r: dict) -> str:
     rss, slope = r["rss_mb"], r["slope_mb_per_million"]
-    print(
+    return (
         f"memory N={r['num_envs']} over {r['env_steps']:,} env steps ({r['env_steps_per_s']:.0f}/s): RSS "
         f"{rss[0]:.0f} -> {rss[-1]:.0f} MB (max {max(rss):.0f}); growth after the first tenth "
         f"{r['growth_mb']:+.1f} MB, slope {'n/a' if slope is None else f'{slope:+.2f}'} MB per million"
     )
-    if args.json:
-        write_json(args.json, r)
-    return 0
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    """One ``cuprl bench`` subcommand: its options, its measurement and its line per result."""
+
+    help: str
+    description: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    measure: Callable[[argparse.Namespace], Iterable[dict]]
+    describe: Callable[[dict], str]
+    finish: Callable[[argparse.Namespace, list[dict]], None] | None = None
 
 
 BENCHMARKS = {
-    "sim": ("env-steps/s of the vector env's tensor path", SIM_DESCRIPTION, add_sim_arguments, run_sim),
-    "render": (
+    "sim": Benchmark(
+        "env-steps/s of the vector env's tensor path",
+        SIM_DESCRIPTION,
+        add_sim_arguments,
+        measure_sim,
+        describe_sim,
+        markdown_sim,
+    ),
+    "render": Benchmark(
         "frames/s of the camera with and without surface optics (and stereo depth)",
         RENDER_DESCRIPTION,
         add_render_arguments,
-        run_render,
+        measure_render,
+        describe_render,
     ),
-    "agent": (
+    "agent": Benchmark(
         "seconds per agent update, replay sampling latency and bytes per transition",
         AGENT_DESCRIPTION,
         add_agent_arguments,
-        run_agent,
+        measure_agent,
+        describe_agent,
     ),
-    "train": (
+    "train": Benchmark(
         "a training loop end to end: env-steps/s, updates/s, where the wall time goes",
         TRAIN_DESCRIPTION,
         add_train_arguments,
-        run_train,
+        measure_train,
+        describe_train,
     ),
-    "eval": (
+    "eval": Benchmark(
         "seconds for evaluation episodes of an untrained agent (paper or tiny preset)",
         EVAL_DESCRIPTION,
         add_eval_arguments,
-        run_eval,
+        measure_eval,
+        describe_eval,
     ),
-    "memory": (
+    "memory": Benchmark(
         "resident memory of the vector env over a long run (a leak shows as growth)",
         MEMORY_DESCRIPTION,
         add_memory_arguments,
-        run_memory,
+        measure_memory,
+        describe_memory,
     ),
 }
-"""Subcommand -> (help, description, add_arguments, run)."""
