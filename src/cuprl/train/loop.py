@@ -49,7 +49,6 @@ import numpy as np
 import torch
 from torch import Tensor
 
-import cuprl
 from cuprl.bench.machine import rss_mb
 from cuprl.errors import CuprlError
 from cuprl.evaluate.episodes import run_episodes
@@ -367,7 +366,6 @@ class _Run:
     def _state(self) -> dict[str, Any]:
         return {
             "format": CHECKPOINT_FORMAT,
-            "cuprl_version": cuprl.__version__,
             "config": config_dict(self.cfg),
             "step": self.step,
             "updates": self.updates,

@@ -20,6 +20,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from cuprl import __version__
 from cuprl.errors import CheckpointError, ConfigError
 from cuprl.files import atomic_path, write_atomic
 from cuprl.train.config import RunConfig, config_dict, config_from_dict, differences, with_steps
@@ -85,12 +86,12 @@ def open_run(cfg: RunConfig | None, out: Path, resume: bool, steps: int | None):
     return saved, state
 
 
-def _set_aside_unfinished(out: Path) -> Path | None:
-    """Move the files of a start without a checkpoint into ``out/aborted-<time>/``; returns that folder."""
+def _set_aside_unfinished(out: Path) -> None:
+    """Move the files of a start without a checkpoint into ``out/aborted-<time>/``."""
     names = (CONFIG_FILE, METRICS_FILE, BEST_FILE, REPLAY_FILE, "tb")
     found = [out / n for n in names if (out / n).exists()]
     if not found:
-        return None
+        return
     import datetime
 
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%S.%fZ")
@@ -98,7 +99,6 @@ def _set_aside_unfinished(out: Path) -> Path | None:
     aside.mkdir()
     for path in found:
         os.replace(path, aside / path.name)
-    return aside
 
 
 def _is_world_file(world: str) -> bool:
@@ -161,18 +161,18 @@ def record_resume(run_dir: Path, entry: dict[str, Any]) -> None:
 
 
 def write_checkpoint(run_dir: Path, state: dict[str, Any], name: str = CHECKPOINT_FILE) -> Path:
-    """Write ``state`` to ``run_dir/name`` atomically: a crash mid-write keeps the old one."""
+    """Write ``state`` to ``run_dir/name`` atomically: a crash mid-write keeps the old one. The file also
+    records the ``cuprl_version`` that wrote it."""
     path = Path(run_dir) / name
     try:
         with atomic_path(path) as tmp:
             import torch
 
-            torch.save(state, tmp)
+            torch.save({**state, "cuprl_version": __version__}, tmp)
     except (OSError, RuntimeError) as exc:  # torch.save's writer reports a full disk as a RuntimeError
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise CheckpointError(
-            f"cannot write the checkpoint {path}: {first} (is the disk full? free space or choose another "
-            "--out, then --resume); the previous checkpoint, if any, is intact"
+            f"cannot write the checkpoint {path}: {_first_line(exc)} (is the disk full? free space or "
+            "choose another --out, then --resume); the previous checkpoint, if any, is intact"
         ) from exc
     return path
 
@@ -219,7 +219,7 @@ def read_checkpoint(
             readable = ", ".join(map(str, READABLE_FORMATS))
             raise CheckpointError(
                 f"{ckpt_path}: checkpoint format {fmt!r} (written by cuprl {writer}); this cuprl "
-                f"({_version()}) reads formats {readable}: evaluate it with the cuprl that wrote it, or "
+                f"({__version__}) reads formats {readable}: evaluate it with the cuprl that wrote it, or "
                 "train again"
             )
         saved = config_from_dict(state["config"], f"{ckpt_path}: config")
@@ -241,7 +241,8 @@ def load_tensors(path: Path, map_location: Any = "cpu") -> dict[str, Any]:
     import numpy as np
     import torch
 
-    numpy_data = [np.ndarray, np.dtype, type(np.dtype(np.uint32)), np._core.multiarray._reconstruct]
+    core = getattr(np, "_core", None) or np.core  # NumPy 2 / NumPy 1 (the package allows both)
+    numpy_data = [np.ndarray, np.dtype, type(np.dtype(np.uint32)), core.multiarray._reconstruct]
     try:
         with torch.serialization.safe_globals(numpy_data):
             state = torch.load(path, map_location=map_location, weights_only=True)
@@ -253,20 +254,18 @@ def load_tensors(path: Path, map_location: Any = "cpu") -> dict[str, Any]:
             raise CheckpointError(f"cannot read the checkpoint {path}: {detail[:200]}") from exc
         raise CheckpointError(
             f"{path} refers to code a safe (weights-only) load refuses ({found.group(1)}): it was not "
-            f"written by this cuprl ({_version()}); evaluate it with the cuprl that wrote it, or train again"
+            f"written by this cuprl ({__version__}); evaluate it with the cuprl that wrote it, or train again"
         ) from exc
     except (OSError, RuntimeError, EOFError, ValueError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise CheckpointError(f"cannot read the checkpoint {path}: {first}") from exc
+        raise CheckpointError(f"cannot read the checkpoint {path}: {_first_line(exc)}") from exc
     if not isinstance(state, dict):
         raise CheckpointError(f"{path} is not a cuprl checkpoint (it holds a {type(state).__name__})")
     return state
 
 
-def _version() -> str:
-    from cuprl import __version__
-
-    return __version__
+def _first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (torch's run to pages), or its type's name."""
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
 
 
 def load_agent(run_dir: str | os.PathLike, device: str = "cpu", which: str = "last"):
