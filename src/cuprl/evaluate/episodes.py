@@ -158,9 +158,8 @@ def evaluate(
         raise ConfigError("record > 0 (a video) needs the camera; leave env_options camera=True")
     try:
         t0 = time.perf_counter()
-        with torch.no_grad():
-            arrays, frames = run_episodes(env, policy, episodes, seed, max_steps, record)
-            arrays.pop("arrivals")  # a scenario episode ends at its arrival: success says it
+        arrays, frames = run_episodes(env, policy, episodes, seed, max_steps, record)
+        arrays.pop("arrivals")  # a scenario episode ends at its arrival: success says it
         time_s = time.perf_counter() - t0
     finally:
         env.close()
@@ -180,13 +179,15 @@ def evaluate(
     )
 
 
+@torch.no_grad()
 def run_episodes(
     env, policy: Policy, episodes: int, seed: int, max_steps: int, record: int = 0
 ) -> tuple[dict[str, np.ndarray], dict[int, list[dict[str, Any]]]]:
     """Run ``episodes`` episodes of ``policy`` on the vector env ``env``, rows kept busy (module docstring).
 
     The one episode runner: :func:`evaluate` (fixed scenarios, ``cuprl evaluate``) and the training
-    loop's evaluations (random starts, where the goal respawns on arrival) both fly their episodes here.
+    loop's evaluations (random starts, where the goal respawns on arrival) both fly their episodes here,
+    without gradients.
 
     Args:
         env: a :class:`~cuprl.envs.huauv_nav.HUAUVNavVectorEnv` whose episodes last at most ``max_steps``.

@@ -49,7 +49,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from cuprl.bench.machine import rss_mb
+from cuprl.bench.machine import rss_mb, sync_device
 from cuprl.errors import CuprlError
 from cuprl.evaluate.episodes import run_episodes
 from cuprl.sim.world import SCENARIOS
@@ -293,19 +293,18 @@ class _Run:
         ``scenario_episodes`` of each fixed scenario of the training world."""
         policy = lambda obs: self.agent.act(obs, deterministic=True)
         seed, max_steps = self.cfg.seed + EVAL_SEED_OFFSET, self.cfg.max_episode_steps
-        with torch.no_grad():
-            ep, _ = run_episodes(self.eval_env, policy, self.eval_env.num_envs, seed, max_steps)
-            out = {
-                "eval/return": float(ep["returns"].mean()),
-                "eval/success": float((ep["arrivals"] > 0).mean()),
-                "eval/arrivals": float(ep["arrivals"].mean()),
-                "eval/collision": float((ep["outcome"] == "collision").mean()),
-                "eval/length": float(ep["steps"].mean()),
-            }
-            for name, env in self.scenario_envs.items():
-                ep, _ = run_episodes(env, policy, env.num_envs, seed, max_steps)
-                out[f"eval/{name}_success"] = float((ep["outcome"] == "success").mean())
-                out[f"eval/{name}_collision"] = float((ep["outcome"] == "collision").mean())
+        ep, _ = run_episodes(self.eval_env, policy, self.eval_env.num_envs, seed, max_steps)
+        out = {
+            "eval/return": float(ep["returns"].mean()),
+            "eval/success": float((ep["arrivals"] > 0).mean()),
+            "eval/arrivals": float(ep["arrivals"].mean()),
+            "eval/collision": float((ep["outcome"] == "collision").mean()),
+            "eval/length": float(ep["steps"].mean()),
+        }
+        for name, env in self.scenario_envs.items():
+            ep, _ = run_episodes(env, policy, env.num_envs, seed, max_steps)
+            out[f"eval/{name}_success"] = float((ep["outcome"] == "success").mean())
+            out[f"eval/{name}_collision"] = float((ep["outcome"] == "collision").mean())
         return out
 
     # ------------------------------------------------------------------ logs and checkpoints
@@ -481,8 +480,6 @@ class PhaseTimer:
 
     @contextlib.contextmanager
     def _section(self, name: str):
-        from cuprl.bench.machine import sync_device
-
         sync_device(self.device)
         t0 = time.perf_counter()
         try:
