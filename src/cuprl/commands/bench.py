@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from cuprl.agents.config import ALGORITHMS
 from cuprl.argtypes import int_in, positive_int
 from cuprl.commands.options import (
-    DEVICES,
+    add_device,
     add_json,
     add_seed,
     add_set,
@@ -76,7 +76,7 @@ def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--steps", type=positive_int, default=20, help="timed vector steps (default 20)")
     parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
-    parser.add_argument("--device", choices=DEVICES, default="auto", help="default: auto")
+    add_device(parser)
     _add_compile(parser, "run the simulator")
     parser.add_argument(
         "--dynamics", choices=("hydrone", "kinematic"), default="hydrone", help="default: hydrone"
@@ -134,7 +134,7 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
         "--frames", type=positive_int, default=10, help="timed renders of N views (default 10)"
     )
     parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
-    parser.add_argument("--device", choices=DEVICES, default="auto", help="default: auto")
+    add_device(parser)
     _add_compile(parser, "render")
     parser.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
     parser.add_argument("--stereo", action="store_true", help="also time stereo depth (needs OpenCV)")
@@ -191,7 +191,7 @@ def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
         "--capacity", type=positive_int, default=100_000, help="replay capacity (default 100000)"
     )
     parser.add_argument("--repeats", type=positive_int, default=4, help="timed updates (default 4)")
-    parser.add_argument("--device", choices=DEVICES, default="auto", help="default: auto")
+    add_device(parser)
     add_threads(parser)
     add_json(parser)
 
@@ -229,7 +229,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
     add_seed(parser, "seed (default 0)")
-    parser.add_argument("--device", choices=DEVICES, default="cpu", help="default: cpu")
+    add_device(parser, "cpu")
     add_set(parser, "schedule.update_ratio=0.5")
     add_threads(parser)
     add_json(parser)
@@ -268,7 +268,7 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-steps", type=positive_int, help="timeout (default: the preset's max_episode_steps)"
     )
-    parser.add_argument("--device", choices=DEVICES, default="cpu", help="default: cpu")
+    add_device(parser, "cpu")
     _add_compile(parser, "render")
     add_seed(parser, "agent init and episode seeds (default 0)")
     add_threads(parser)
@@ -309,7 +309,7 @@ def add_memory_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", default="pool4", help="world name or file (default: pool4)")
     parser.add_argument("--image-size", type=_image_size, default=32, help="camera pixels (default 32)")
     parser.add_argument("--samples", type=positive_int, default=20, help="RSS samples (default 20)")
-    parser.add_argument("--device", choices=DEVICES, default="cpu", help="default: cpu")
+    add_device(parser, "cpu")
     add_seed(parser, "env and action seed (default 0)")
     add_threads(parser)
     add_json(parser)

@@ -35,18 +35,19 @@ DEVICES = ("auto", "cpu", "cuda")
 """``--device`` choices: ``auto`` is CUDA when available, else CPU."""
 
 
-def add_threads(parser: argparse.ArgumentParser, default: int = 0, why: str = "") -> None:
+def add_threads(parser: argparse.ArgumentParser, default: int = 0) -> None:
     """``--threads N``: torch CPU threads while the command runs (0: torch's default)."""
     parser.add_argument(
         "--threads",
         type=count,
         default=default,
-        help=f"torch CPU threads (default {default}; 0: torch's default)" + (f"; {why}" if why else ""),
+        help=f"torch CPU threads (default {default}; 0: torch's default)",
     )
 
 
 def add_device(parser: argparse.ArgumentParser, default: str | None = "auto") -> None:
-    """``--device auto|cpu|cuda``."""
+    """``--device auto|cpu|cuda``; ``default`` None leaves it unset (``auto`` unless a saved run says
+    otherwise)."""
     parser.add_argument("--device", choices=DEVICES, default=default, help=f"default: {default or 'auto'}")
 
 

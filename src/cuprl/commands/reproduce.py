@@ -10,7 +10,7 @@ import dataclasses
 from pathlib import Path
 
 from cuprl.argtypes import positive_int
-from cuprl.commands.options import DEVICES, add_set
+from cuprl.commands.options import add_device, add_set
 from cuprl.errors import ConfigError
 from cuprl.evaluate.protocol import DEFAULT_EPISODES
 from cuprl.reproduce.grid import (
@@ -66,7 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--eval-max-steps", type=positive_int, help="test timeout in steps (default: max_episode_steps)"
     )
     parser.add_argument("--algos", type=_algos, help=f"comma-separated (default {','.join(TABLE_ALGOS)})")
-    parser.add_argument("--device", choices=DEVICES, help="default: auto")
+    add_device(parser, None)  # None: --resume / a rerun must not be given one
     parser.add_argument("--job", metavar="RUN", help=argparse.SUPPRESS)  # one job: the grid's subprocess
 
 

@@ -6,7 +6,7 @@ import argparse
 
 from cuprl.agents.config import ALGORITHMS
 from cuprl.argtypes import positive_int
-from cuprl.commands.options import DEVICES, add_set, add_threads, torch_threads
+from cuprl.commands.options import add_device, add_set, add_threads, torch_threads
 from cuprl.errors import ConfigError
 from cuprl.train.config import PRESETS
 
@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, help="seed of env, agent, replay and random actions (default 0)")
     parser.add_argument("--out", help="run directory to create (required unless --resume)")
-    parser.add_argument("--device", choices=DEVICES, help="default: auto")
+    add_device(parser, None)  # None: --resume / a rerun must not be given one
     parser.add_argument(
         "--num-envs",
         type=positive_int,
