@@ -36,7 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The benchmarks of :data:`BENCHMARKS` as subcommands."""
     sub = parser.add_subparsers(dest="bench", metavar="BENCH", required=True)
     for name, bench in BENCHMARKS.items():
-        bench.add_arguments(sub.add_parser(name, help=bench.help, description=bench.description))
+        parser = sub.add_parser(name, help=bench.help, description=bench.description)
+        bench.add_arguments(parser)
+        add_threads(parser)  # every benchmark: the threads it runs on, and --json
+        add_json(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,8 +91,6 @@ def add_sim_arguments(parser: argparse.ArgumentParser) -> None:
         "--warmup-steps", type=int, default=None, help="untimed steps (default 3, compiled 5)"
     )
     add_seed(parser, "env and action seed (default 0)")
-    add_threads(parser)
-    add_json(parser)
     parser.add_argument("--markdown", help="add/replace the result rows in this Markdown file's table")
 
 
@@ -139,8 +140,6 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--image-size", type=_image_size, default=100, help="camera pixels (default 100)")
     parser.add_argument("--stereo", action="store_true", help="also time stereo depth (needs OpenCV)")
     add_seed(parser, "episode seed (default 0)")
-    add_threads(parser)
-    add_json(parser)
 
 
 def measure_render(args: argparse.Namespace) -> Iterator[dict]:
@@ -192,8 +191,6 @@ def add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--repeats", type=positive_int, default=4, help="timed updates (default 4)")
     add_device(parser)
-    add_threads(parser)
-    add_json(parser)
 
 
 def measure_agent(args: argparse.Namespace) -> Iterable[dict]:
@@ -231,8 +228,6 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     add_seed(parser, "seed (default 0)")
     add_device(parser, "cpu")
     add_set(parser, "schedule.update_ratio=0.5")
-    add_threads(parser)
-    add_json(parser)
 
 
 def measure_train(args: argparse.Namespace) -> Iterable[dict]:
@@ -271,8 +266,6 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     add_device(parser, "cpu")
     _add_compile(parser, "render")
     add_seed(parser, "agent init and episode seeds (default 0)")
-    add_threads(parser)
-    add_json(parser)
 
 
 def measure_eval(args: argparse.Namespace) -> Iterable[dict]:
@@ -311,8 +304,6 @@ def add_memory_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=positive_int, default=20, help="RSS samples (default 20)")
     add_device(parser, "cpu")
     add_seed(parser, "env and action seed (default 0)")
-    add_threads(parser)
-    add_json(parser)
 
 
 def measure_memory(args: argparse.Namespace) -> Iterable[dict]:
