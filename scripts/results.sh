@@ -3,13 +3,14 @@
 # scenarios of its training world and of the test world (200 episodes each), then `cuprl report`.
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
-# Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty report
+# Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
+#         teacher distill_pool4 priv_pool4 (issue 15); report
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-GROUPS_TO_RUN=("${@:-sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty report}")
+GROUPS_TO_RUN=("${@:-sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher distill_pool4 priv_pool4 report}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
        --set schedule.checkpoint_every_steps=16000)
@@ -58,6 +59,28 @@ image_empty() {  # the other four image algorithms with the demo's recipe, three
             train "$algo" empty "${algo}_empty" "$seed" 12000 "${EVERY_4K[@]}"
             evaluate "$OUT/${algo}_empty/seed$seed" empty
         done
+    done
+}
+
+teacher() {  # the state teacher of issue 15: state sac on pool4, seed 0, 160 000 steps
+    train sac pool4 teacher 0 160000 "${EVERY[@]}"
+    evaluate "$OUT/teacher/seed0" pool4
+    evaluate "$OUT/teacher/seed0" pool4-test
+}
+
+distill_pool4() {  # cuprl distilled from the teacher (DAgger; RGB + pose at test time), three seeds
+    for seed in 0 1 2; do
+        train cuprl pool4 distill_pool4 "$seed" 48000 --teacher "$OUT/teacher/seed0"
+        evaluate "$OUT/distill_pool4/seed$seed" pool4
+        evaluate "$OUT/distill_pool4/seed$seed" pool4-test
+    done
+}
+
+priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 range beams), three seeds
+    for seed in 0 1 2; do
+        train cuprl-priv pool4 priv_pool4 "$seed" 48000
+        evaluate "$OUT/priv_pool4/seed$seed" pool4
+        evaluate "$OUT/priv_pool4/seed$seed" pool4-test
     done
 }
 

@@ -89,15 +89,16 @@ def test_algorithm_config_has_the_spec_defaults() -> None:
         True,
         "replicated",
     )
-    table = {name: (c.policy_input, c.contrastive, c.prioritized) for name in ALGORITHMS
+    table = {name: (c.policy_input, c.contrastive, c.prioritized, c.privileged_critic) for name in ALGORITHMS
              for c in [algorithm_config(name)]}  # fmt: skip
     assert table == {
-        "cuprl": ("rgb", "rgb-depth", True),
-        "depth-cuprl": ("depth", "depth-depth", True),
-        "curl-depth": ("depth", "depth-depth", False),
-        "curl": ("rgb", "rgb-rgb", False),
-        "sac-cnn-prio": ("depth", "none", True),
-        "sac": ("state", "none", False),
+        "cuprl": ("rgb", "rgb-depth", True, False),
+        "depth-cuprl": ("depth", "depth-depth", True, False),
+        "curl-depth": ("depth", "depth-depth", False, False),
+        "curl": ("rgb", "rgb-rgb", False, False),
+        "sac-cnn-prio": ("depth", "none", True, False),
+        "sac": ("state", "none", False, False),
+        "cuprl-priv": ("rgb", "rgb-depth", True, True),
     }
 
 

@@ -9,16 +9,28 @@ algorithm        policy input contrastive pair       replay      crop (default)
 ``curl``         RGB stack    RGB / RGB, 2 crops     uniform     100 → 84 (CURL)
 ``sac-cnn-prio`` depth stack  none                   prioritized none
 ``sac``          state        none                   uniform     (no images)
+``cuprl-priv``   RGB stack    RGB / depth, same step prioritized none; critics also see the ranges
 =============== ============ ====================== =========== =========================
 
 ``sac`` is the state baseline *(ours, after Grando et al.)*: pose + a 20-beam range-sensor vector,
 no images, uniform replay.
+
+``cuprl-priv`` *(ours, issue 15)* is ``cuprl`` with an **asymmetric critic** (Pinto et al. 2017): the
+twin Q functions (and their targets) also read the privileged 20-beam range vector, which only the
+simulator has; the actor still sees RGB and pose only, so the deployed / exported policy is ``cuprl``'s.
+
+Two more training options apply to any image algorithm (documented ``--set`` switches, not new names):
+``agent.augment="shift"`` (DrQ's random shift of every training view, beside or instead of the
+contrastive loss: ``agent.contrastive_weight=0``) and distillation from a state teacher
+(``cuprl train --teacher RUN``, :mod:`cuprl.train.teacher`), whose behaviour-cloning term weighs
+``agent.bc_weight``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,28 +40,24 @@ from cuprl.errors import ConfigError
 POLICY_INPUTS = ("rgb", "depth", "state")
 CONTRASTIVE_PAIRS = ("none", "rgb-depth", "depth-depth", "rgb-rgb")
 KEY_ENCODERS = ("replicated", "separate")
+AUGMENTATIONS = ("none", "shift")
 NEXT_ACTION_FEATURES = ("target", "online")
 
-#: name → (policy_input, contrastive, prioritized, default crop_size at image_size 100)
+#: name → (policy_input, contrastive, prioritized, privileged_critic, default crop_size at image_size 100)
 ALGORITHMS: dict[str, dict[str, Any]] = {
-    "cuprl": {"policy_input": "rgb", "contrastive": "rgb-depth", "prioritized": True, "crop_size": None},
-    "depth-cuprl": {
-        "policy_input": "depth",
-        "contrastive": "depth-depth",
-        "prioritized": True,
-        "crop_size": 84,
-    },
-    "curl-depth": {
-        "policy_input": "depth",
-        "contrastive": "depth-depth",
-        "prioritized": False,
-        "crop_size": 84,
-    },
-    "curl": {"policy_input": "rgb", "contrastive": "rgb-rgb", "prioritized": False, "crop_size": 84},
-    "sac-cnn-prio": {"policy_input": "depth", "contrastive": "none", "prioritized": True, "crop_size": None},
-    "sac": {"policy_input": "state", "contrastive": "none", "prioritized": False, "crop_size": None},
+    name: dict(zip(("policy_input", "contrastive", "prioritized", "privileged_critic", "crop_size"), row))
+    for name, row in {
+        "cuprl": ("rgb", "rgb-depth", True, False, None),
+        "depth-cuprl": ("depth", "depth-depth", True, False, 84),
+        "curl-depth": ("depth", "depth-depth", False, False, 84),
+        "curl": ("rgb", "rgb-rgb", False, False, 84),
+        "sac-cnn-prio": ("depth", "none", True, False, None),
+        "sac": ("state", "none", False, False, None),
+        "cuprl-priv": ("rgb", "rgb-depth", True, True, None),
+    }.items()
 }
-_IDENTITY = ("policy_input", "contrastive", "prioritized")  # what makes an algorithm that algorithm
+# What makes an algorithm that algorithm:
+_IDENTITY = ("policy_input", "contrastive", "prioritized", "privileged_critic")
 ALGORITHM_LABELS = {
     "cuprl": "CUPRL",
     "depth-cuprl": "Depth-CUPRL",
@@ -57,9 +65,10 @@ ALGORITHM_LABELS = {
     "curl": "CURL (Classic)",
     "sac-cnn-prio": "SAC (CNN prio.)",
     "sac": "SAC (state)",
+    "cuprl-priv": "CUPRL + privileged critic",
 }
-"""Each algorithm's name in the paper's tables (``sac``, ours, is not in them); the registry's order is
-the tables' row order."""
+"""Each algorithm's name in the paper's tables (``sac`` and ``cuprl-priv``, ours, are not in them); the
+registry's order is the tables' row order."""
 PAPER_ALGORITHMS = ("cuprl", "depth-cuprl", "curl-depth", "curl", "sac-cnn-prio")
 """The five algorithms of the paper's Tables 1-2, in its order."""
 
@@ -75,6 +84,9 @@ class AgentConfig:
         contrastive: the contrastive pair (query / key), ``none`` for no contrastive loss (paper eq. 2).
         prioritized: proportional prioritized replay; the replay buffer must be built to match
             (``ReplayConfig(prioritized=cfg.prioritized)``).
+        privileged_critic: asymmetric actor-critic *(ours, issue 15)*: the Q functions also read the
+            range vector (``ranges / range_max_m``, ``range_beams`` long), the actor does not. The
+            training env must have the range sensor on (RunConfig does it); acting needs no ranges.
         key_encoder: for ``rgb-depth`` only. ``replicated`` *(ref code, faithful default)*: the depth
             stack, each frame repeated 3×, goes through the RGB-shaped momentum (target) encoder.
             ``separate`` *(ours)*: a depth encoder of its own whose Polyak copy gives the keys; it is
@@ -107,6 +119,14 @@ class AgentConfig:
         range_max_m: m, the ``state`` input's ranges are divided by it before the networks, so beams in
             [0.5, 10] m reach them in [0.05, 1] *(ours; the range sensor's ``max_m``, ref code: 10)*.
         channels_last: convolutions in ``channels_last`` memory format *(ours, SPEC §10)*.
+        augment: ``shift`` *(DrQ, Kostrikov et al. 2021; ours for this paper, issue 15)*: every training
+            view (s, s' and the key) is shifted by up to ``shift_px`` px with edge replication, drawn per
+            sample (s and its depth key share the shift, so the pair stays aligned); ``none``: no shift.
+        shift_px: the largest shift of ``augment="shift"`` *(DrQ: 4 at 84 px)*.
+        bc_weight: weight of the behaviour-cloning term when an update is given a teacher's labels
+            (distillation, :mod:`cuprl.train.teacher`): the squared error of the actor's mean action and
+            log σ to the teacher's, back-propagated into the actor *and* the encoder. While labels are
+            given the actor learns from them only (no SAC actor loss, α is held).
     """
 
     algo: str = "cuprl"
@@ -142,6 +162,10 @@ class AgentConfig:
     range_beams: int = 20
     range_max_m: float = 10.0
     channels_last: bool = True
+    privileged_critic: bool = False
+    augment: str = "none"
+    shift_px: int = 4
+    bc_weight: float = 1.0
 
     def __post_init__(self) -> None:
         check_choice("AgentConfig.algo", self.algo, (*ALGORITHMS, "custom"))
@@ -149,11 +173,12 @@ class AgentConfig:
         check_choice("AgentConfig.contrastive", self.contrastive, CONTRASTIVE_PAIRS)
         check_choice("AgentConfig.key_encoder", self.key_encoder, KEY_ENCODERS)
         check_choice("AgentConfig.next_action_features", self.next_action_features, NEXT_ACTION_FEATURES)
-        for name in ("prioritized", "channels_last"):
+        check_choice("AgentConfig.augment", self.augment, AUGMENTATIONS)
+        for name in ("prioritized", "channels_last", "privileged_critic"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"AgentConfig.{name}={getattr(self, name)!r} must be true or false")
         ints = ("actor_update_every", "target_update_every", "batch_size", "hidden_dim", "feature_dim")
-        ints += ("num_conv_layers", "num_filters", "image_size", "frame_stack")
+        ints += ("num_conv_layers", "num_filters", "image_size", "frame_stack", "shift_px")
         for name in ints:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -174,8 +199,10 @@ class AgentConfig:
             raise ConfigError(
                 f"AgentConfig.log_std_min={self.log_std_min} must be below log_std_max={self.log_std_max}"
             )
-        if not isinstance(self.contrastive_weight, (int, float)) or not self.contrastive_weight >= 0:
-            raise ConfigError(f"AgentConfig.contrastive_weight={self.contrastive_weight!r} must be >= 0")
+        for name in ("contrastive_weight", "bc_weight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
+                raise ConfigError(f"AgentConfig.{name}={value!r} must be a finite number >= 0")
         self._check_consistency()
 
     def _check_consistency(self) -> None:
@@ -202,6 +229,13 @@ class AgentConfig:
                 f"AgentConfig: key_encoder='separate' applies to the rgb-depth pair only (contrastive="
                 f"{self.contrastive!r}); use key_encoder='replicated'"
             )
+        if self.privileged_critic and (self.policy_input == "state" or self.range_beams < 1):
+            raise ConfigError(
+                "AgentConfig: privileged_critic gives image critics the range vector; it needs an image "
+                f"policy_input (got {self.policy_input!r}) and range_beams >= 1 (got {self.range_beams})"
+            )
+        if self.augment != "none" and self.policy_input == "state":
+            raise ConfigError("AgentConfig: augment applies to image inputs; set it to 'none' for 'state'")
         if self.crop_size is not None:
             if self.policy_input == "state":
                 raise ConfigError(

@@ -1,4 +1,4 @@
-"""The contrastive head (paper eq. 2, CURL) and the image crops that make its views.
+"""The contrastive head (paper eq. 2, CURL) and the image crops and shifts that make its views.
 
 Eq. 2 is InfoNCE with a bilinear similarity: for a batch of queries q (B, F) and keys k (B, F), the
 logits are ``q W kᵀ`` (B, B); the positive of row i is column i (the key of the same transition), every
@@ -73,3 +73,28 @@ def center_crop(x: Tensor, crop_px: int) -> Tensor:
     h, w = x.shape[-2:]
     top, left = (h - crop_px) // 2, (w - crop_px) // 2
     return x[..., top : top + crop_px, left : left + crop_px]
+
+
+def shift(x: Tensor, top: Tensor, left: Tensor, pad_px: int) -> Tensor:
+    """Per-sample shifts of (B, C, H, W) ``x`` by (top − pad_px, left − pad_px) px with edge replication:
+    DrQ's "pad by ``pad_px`` (replicate), crop back to H × W", as one gather that keeps the dtype (uint8
+    stays uint8). ``top``, ``left``: (B,) int64 in [0, 2·pad_px]."""
+    b, c, h, w = x.shape
+    rows = (top[:, None] - pad_px + torch.arange(h, device=x.device)).clamp_(0, h - 1)
+    cols = (left[:, None] - pad_px + torch.arange(w, device=x.device)).clamp_(0, w - 1)
+    flat = (rows[:, :, None] * w + cols[:, None, :]).reshape(b, 1, h * w).expand(b, c, h * w)
+    return x.reshape(b, c, -1).gather(2, flat).reshape(b, c, h, w)
+
+
+def shift_offsets(
+    batch: int, pad_px: int, generator: torch.Generator | None, device: torch.device
+) -> tuple[Tensor, Tensor]:
+    """Random (top, left) of :func:`shift`, each (B,) int64 uniform in [0, 2·pad_px] inclusive."""
+    off = torch.randint(0, 2 * pad_px + 1, (2, batch), generator=generator, device=device)
+    return off[0], off[1]
+
+
+def random_shift(x: Tensor, pad_px: int, generator: torch.Generator | None) -> Tensor:
+    """Independent random :func:`shift` of each sample of (B, C, H, W) ``x`` (DrQ)."""
+    top, left = shift_offsets(x.shape[0], pad_px, generator, x.device)
+    return shift(x, top, left, pad_px)

@@ -202,28 +202,40 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Twin Q functions on the critic's encoder features: Q_i(z, pose, action), i = 1, 2.
+    """Twin Q functions on the critic's encoder features: Q_i(z, pose, action[, privileged]), i = 1, 2.
 
     Owns the encoder (trained by the critic loss, and by the contrastive loss where there is one).
+
+    Args:
+        privileged_dim: length of a privileged vector the Q functions also read (asymmetric
+            actor-critic, issue 15; 0: none). The actor never sees it.
     """
 
-    def __init__(self, encoder: nn.Module, pose_dim: int, action_dim: int, hidden_dim: int) -> None:
+    def __init__(
+        self, encoder: nn.Module, pose_dim: int, action_dim: int, hidden_dim: int, privileged_dim: int = 0
+    ) -> None:
         super().__init__()
         self.encoder = encoder
-        in_dim = encoder.feature_dim + pose_dim + action_dim
+        self.privileged_dim = int(privileged_dim)
+        in_dim = encoder.feature_dim + pose_dim + action_dim + self.privileged_dim
         self.q1 = mlp(in_dim, hidden_dim, 1)
         self.q2 = mlp(in_dim, hidden_dim, 1)
 
-    def q(self, z: Tensor, pose: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        """(B, feature_dim), (B, P), (B, A) → two (B, 1) Q values."""
-        x = torch.cat([z, pose, action], dim=-1)
+    def q(
+        self, z: Tensor, pose: Tensor, action: Tensor, privileged: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """(B, feature_dim), (B, P), (B, A)[, (B, privileged_dim)] → two (B, 1) Q values."""
+        parts = [z, pose, action] if privileged is None else [z, pose, action, privileged]
+        x = torch.cat(parts, dim=-1)
         return self.q1(x), self.q2(x)
 
     def q_parameters(self) -> list[nn.Parameter]:
         return [*self.q1.parameters(), *self.q2.parameters()]
 
-    def forward(self, obs: Tensor, pose: Tensor, action: Tensor) -> tuple[Tensor, Tensor]:
-        return self.q(self.encoder(obs), pose, action)
+    def forward(
+        self, obs: Tensor, pose: Tensor, action: Tensor, privileged: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        return self.q(self.encoder(obs), pose, action, privileged)
 
 
 @torch.no_grad()

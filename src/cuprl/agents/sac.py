@@ -58,19 +58,43 @@ import dataclasses
 import functools
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor, nn
 
 from cuprl.agents.config import AgentConfig
-from cuprl.agents.contrastive import ContrastiveHead, center_crop, crop, crop_offsets, random_crop
+from cuprl.agents.contrastive import (
+    ContrastiveHead,
+    center_crop,
+    crop,
+    crop_offsets,
+    random_crop,
+    random_shift,
+    shift,
+    shift_offsets,
+)
 from cuprl.agents.networks import Actor, Critic, IdentityEncoder, PixelEncoder, soft_update, weight_init
 from cuprl.envs.spec import ObservationSpec
 from cuprl.errors import CheckpointError, ConfigError, ShapeError
 from cuprl.replay import combine_td_errors
 
 STATE_FORMAT = 1
+BC_LOG_STD_WEIGHT = 0.01
+"""Weight of the log σ error beside the mean-action error in the behaviour-cloning term (log σ spans
+[−10, 2], the actions (−1, 1)); it keeps the student's exploration noise near the teacher's for RL
+fine-tuning."""
+
+
+class PolicyLabels(NamedTuple):
+    """A policy's output on a batch, the distillation target (:meth:`Agent.policy_labels`).
+
+    Attributes:
+        action: (B, A) deterministic action tanh(μ) in (−1, 1). log_std: (B, A) log σ.
+    """
+
+    action: Tensor
+    log_std: Tensor
 
 
 def critic_loss(q1: Tensor, q2: Tensor, target: Tensor, weights: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -169,7 +193,7 @@ class Agent:
                         f"AgentConfig.{name}={want[name]} but the env's observation has {got[name]}; set the "
                         "agent from the env (RunConfig derives it)"
                     )
-        if cfg.policy_input == "state" and cfg.range_beams != spec.range_beams:
+        if (cfg.policy_input == "state" or cfg.privileged_critic) and cfg.range_beams != spec.range_beams:
             raise ConfigError(
                 f"AgentConfig.range_beams={cfg.range_beams} but the env's observation has {spec.range_beams} "
                 "range beams; turn the range sensor on or set range_beams to match"
@@ -194,7 +218,8 @@ class Agent:
             encoder: nn.Module = IdentityEncoder(cfg.range_beams, scale=1.0 / cfg.range_max_m)
         else:
             encoder = self._make_encoder(cfg.in_channels)
-        self.critic = Critic(encoder, p, a, cfg.hidden_dim)
+        privileged = cfg.range_beams if cfg.privileged_critic else 0
+        self.critic = Critic(encoder, p, a, cfg.hidden_dim, privileged_dim=privileged)
         self.actor = Actor(
             encoder.flat_dim,
             cfg.feature_dim,
@@ -282,6 +307,18 @@ class Agent:
         mu, pi, _, _ = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
         return mu if deterministic else pi
 
+    @torch.no_grad()
+    def policy_labels(self, obs: Any) -> PolicyLabels:
+        """The policy's deterministic action and log σ on ``obs`` (read as :meth:`act` reads it): what a
+        teacher gives its student to imitate."""
+        pose = self._tensor(_get(obs, "pose"), "pose").to(torch.float32)
+        x = self._policy_obs(obs, next_obs=False, batch=pose.shape[0])
+        if self.cfg.crop_size is not None:
+            x = center_crop(x, self.cfg.crop_size)
+        h = self.critic.encoder.forward_conv(x)
+        mu, _, _, log_std = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
+        return PolicyLabels(mu, log_std)
+
     def _tensor(self, x: Any, name: str) -> Tensor:
         if x is None:
             raise ShapeError(
@@ -306,7 +343,9 @@ class Agent:
         return x
 
     # ------------------------------------------------------------------ learning
-    def update(self, batch: Any, step: int, buffer: Any | None = None) -> dict[str, float]:
+    def update(
+        self, batch: Any, step: int, buffer: Any | None = None, teacher: PolicyLabels | None = None
+    ) -> dict[str, float]:
         """One SAC (+ contrastive) update; with ``buffer``, also writes the batch's new priorities.
 
         Args:
@@ -316,19 +355,24 @@ class Agent:
                 ``actor_update_every`` / ``target_update_every``.
             buffer: a :class:`~cuprl.replay.ReplayBuffer`: ``buffer.update_priorities(batch.indices,
                 td_abs, batch.sampled_at)`` is called (a no-op for uniform replay).
+            teacher: a teacher's :class:`PolicyLabels` for the batch's observations (distillation): the
+                actor then learns by behaviour cloning (``bc_weight``, through the encoder too) instead
+                of the SAC actor loss, and α is held.
 
         Returns:
             Namespaced float metrics: ``train/critic_loss``, ``train/q_mean``, ``train/target_q_mean``,
             ``train/td_abs_mean``, ``train/alpha``; with a contrastive pair ``train/contrastive_loss``,
             ``train/contrastive_acc``; on actor steps ``train/actor_loss``, ``train/alpha_loss``,
-            ``train/entropy`` (−log π mean).
+            ``train/entropy`` (−log π mean); with a teacher ``train/bc_loss``.
         """
-        metrics, td_abs = self.update_with_priorities(batch, step)
+        metrics, td_abs = self.update_with_priorities(batch, step, teacher)
         if buffer is not None:
             buffer.update_priorities(batch.indices, td_abs, getattr(batch, "sampled_at", None))
         return metrics
 
-    def update_with_priorities(self, batch: Any, step: int) -> tuple[dict[str, float], Tensor]:
+    def update_with_priorities(
+        self, batch: Any, step: int, teacher: PolicyLabels | None = None
+    ) -> tuple[dict[str, float], Tensor]:
         """:meth:`update` without the buffer: returns ``(metrics, td_abs)``, td_abs (B,) the combined
         |δ| of the twin critics for ``buffer.update_priorities``."""
         cfg = self.cfg
@@ -339,6 +383,7 @@ class Agent:
         not_done = 1.0 - batch.done.to(self.device, torch.float32).reshape(-1, 1)
         weights = batch.weights.to(self.device, torch.float32)
         obs, next_obs, key_obs = self._training_views(batch, pose.shape[0])
+        priv, next_priv = self._privileged(batch)
         out: dict[str, Tensor] = {}
 
         # 2. target and key: forward only
@@ -348,7 +393,8 @@ class Agent:
                 self.critic.encoder.forward_conv(next_obs) if cfg.next_action_features == "online" else h_next
             )
             _, next_action, next_log_pi, _ = self.actor(h_act, next_pose, generator=self.generator)
-            tq1, tq2 = self.critic_target.q(self.critic_target.encoder.head(h_next), next_pose, next_action)
+            z_next = self.critic_target.encoder.head(h_next)
+            tq1, tq2 = self.critic_target.q(z_next, next_pose, next_action, next_priv)
             discount = getattr(batch, "discount", None)  # n-step returns: γ^m per transition
             gamma = (
                 cfg.discount if discount is None else discount.to(self.device, torch.float32).reshape(-1, 1)
@@ -358,13 +404,18 @@ class Agent:
         # 3. online encoder once: critic loss + contrastive loss, one backward, one encoder step
         h = self.critic.encoder.forward_conv(obs)
         z = self.critic.encoder.head(h)
-        q1, q2 = self.critic.q(z, pose, action)
+        q1, q2 = self.critic.q(z, pose, action, priv)
         loss, td1, td2 = critic_loss(q1, q2, target_q, weights)
         out["train/critic_loss"] = loss.detach()
         if self.contrastive is not None:
             c_loss, c_acc = self._contrastive_loss(z, k, key_obs)
             loss = loss + cfg.contrastive_weight * c_loss
             out["train/contrastive_loss"], out["train/contrastive_acc"] = c_loss.detach(), c_acc
+        if teacher is not None:  # distillation: the actor imitates, through the encoder's trunk h
+            bc = self._bc_loss(h, pose, teacher)
+            loss = loss + cfg.bc_weight * bc
+            out["train/bc_loss"] = bc.detach()
+            self.actor_opt.zero_grad(set_to_none=True)
         self.critic_opt.zero_grad(set_to_none=True)
         if self.encoder_opt is not None:
             self.encoder_opt.zero_grad(set_to_none=True)
@@ -373,9 +424,11 @@ class Agent:
         if self.encoder_opt is not None:
             self.encoder_opt.step()
 
-        # 4. actor and temperature on the detached features of step 3
-        if step % cfg.actor_update_every == 0:
-            out.update(self._update_actor_and_alpha(h.detach(), z.detach(), pose))
+        # 4. actor and temperature on the detached features of step 3 (the teacher's labels instead)
+        if teacher is not None:
+            self.actor_opt.step()
+        elif step % cfg.actor_update_every == 0:
+            out.update(self._update_actor_and_alpha(h.detach(), z.detach(), pose, priv))
 
         # 5. Polyak targets
         if step % cfg.target_update_every == 0:
@@ -389,8 +442,38 @@ class Agent:
         values = torch.stack([v.reshape(()).float() for v in out.values()]).tolist()  # one device sync
         return dict(zip(out, values)), td_abs
 
+    def _privileged(self, batch: Any) -> tuple[Tensor | None, Tensor | None]:
+        """The critics' privileged vectors of s and s' (scaled ranges), or (None, None)."""
+        if not self.cfg.privileged_critic:
+            return None, None
+        scale = 1.0 / self.cfg.range_max_m
+        pair = []
+        for key in ("ranges", "next_ranges"):
+            x = self._tensor(_get(batch, key), key).to(torch.float32)
+            if x.dim() != 2 or x.shape[1] != self.cfg.range_beams:
+                raise ShapeError(
+                    f"'{key}' has shape {tuple(x.shape)}; the privileged critic expects (B, "
+                    f"{self.cfg.range_beams}) (AgentConfig.range_beams)"
+                )
+            pair.append(x * scale)
+        return pair[0], pair[1]
+
+    def _bc_loss(self, h: Tensor, pose: Tensor, teacher: PolicyLabels) -> Tensor:
+        """Behaviour cloning: squared error of the actor's tanh(μ) and log σ (on trunk ``h``, with grad)
+        to the teacher's."""
+        mu, _, _, log_std = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
+        action = teacher.action.to(self.device, torch.float32)
+        teacher_log_std = teacher.log_std.to(self.device, torch.float32)
+        if action.shape != mu.shape or teacher_log_std.shape != log_std.shape:
+            raise ShapeError(
+                f"teacher labels have shapes {tuple(action.shape)}, {tuple(teacher_log_std.shape)}; the "
+                f"student's actions are {tuple(mu.shape)}"
+            )
+        err = (mu - action).pow(2).mean()
+        return err + BC_LOG_STD_WEIGHT * (log_std - teacher_log_std).pow(2).mean()
+
     def _training_views(self, batch: Any, b: int) -> tuple[Tensor, Tensor, Tensor | None]:
-        """(obs view, next-obs view, key view or None), cropped with the agent's generator."""
+        """(obs view, next-obs view, key view or None), cropped (and shifted) with the agent's generator."""
         cfg, g = self.cfg, self.generator
         obs = self._policy_obs(batch, next_obs=False, batch=b)
         next_obs = self._policy_obs(batch, next_obs=True, batch=b)
@@ -408,6 +491,13 @@ class Agent:
             obs = random_crop(obs, c, g)
         if c is not None:
             next_obs = random_crop(next_obs, c, g)
+        if cfg.augment == "shift":  # DrQ: s and s' shifted independently; a depth key shares s's shift
+            pad = cfg.shift_px
+            top, left = shift_offsets(b, pad, g, self.device)
+            obs, next_obs = shift(obs, top, left, pad), random_shift(next_obs, pad, g)
+            if key is not None:
+                aligned = cfg.contrastive == "rgb-depth"
+                key = shift(key, top, left, pad) if aligned else random_shift(key, pad, g)
         return obs, next_obs, key
 
     def _target_and_key(self, next_obs: Tensor, key_obs: Tensor | None) -> tuple[Tensor, Tensor | None]:
@@ -432,10 +522,13 @@ class Agent:
             loss = 0.5 * (loss + mirrored)
         return loss, acc
 
-    def _update_actor_and_alpha(self, h: Tensor, z: Tensor, pose: Tensor) -> dict[str, Tensor]:
-        """Actor and α steps on detached trunk features ``h`` and critic features ``z`` (no encoder grad)."""
+    def _update_actor_and_alpha(
+        self, h: Tensor, z: Tensor, pose: Tensor, privileged: Tensor | None = None
+    ) -> dict[str, Tensor]:
+        """Actor and α steps on detached trunk features ``h`` and critic features ``z`` (no encoder grad);
+        ``privileged``: the asymmetric critic's extra input (the actor never reads it)."""
         _, pi, log_pi, _ = self.actor(h, pose, generator=self.generator)
-        aq1, aq2 = self.critic.q(z, pose, pi)
+        aq1, aq2 = self.critic.q(z, pose, pi, privileged)
         actor_loss = (self.alpha * log_pi - torch.min(aq1, aq2)).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward(inputs=list(self.actor.parameters()))  # never the critic or the encoder
@@ -485,6 +578,9 @@ class Agent:
         if fmt != STATE_FORMAT:
             raise CheckpointError(f"agent state format {fmt!r}; this version reads {STATE_FORMAT}")
         mine = dataclasses.asdict(self.cfg)
+        # Keys added since the checkpoint was written take their defaults, which keep the old behaviour.
+        added = {f.name: f.default for f in dataclasses.fields(AgentConfig) if f.name not in config}
+        config = {**added, **config}
         if config != mine or dims != (self.pose_dim, self.action_dim):
             diff = sorted(k for k in mine if config.get(k) != mine[k])
             raise CheckpointError(

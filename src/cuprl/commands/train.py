@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
 from cuprl.agents.config import ALGORITHMS
 from cuprl.argtypes import positive_int
@@ -57,6 +59,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         parser,
         "env.task.progress_scale=1.0, env.camera.width_px=64, replay.alpha=0.6, schedule.update_ratio=0.25",
     )
+    parser.add_argument(
+        "--teacher",
+        metavar="RUN",
+        help="distil from the state agent of run directory RUN (a `cuprl train --algo sac` run) into the "
+        "image --algo: DAgger's mixture acts, every update clones the teacher's actions (issue 15; "
+        "teacher.* settings: checkpoint, mix_start, mix_steps, bc_steps); sets teacher.run",
+    )
     parser.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     add_threads(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -69,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         given = [
             f"--{k.replace('_', '-')}"
-            for k in ("algo", "world", "seed", "out", "device", "num_envs", "preset")
+            for k in ("algo", "world", "seed", "out", "device", "num_envs", "preset", "teacher")
             if getattr(args, k) is not None
         ] + (["--set"] if args.set else [])
         if given:
@@ -83,9 +92,12 @@ def run(args: argparse.Namespace) -> int:
         missing = [f"--{k}" for k in ("algo", "world", "steps", "out") if getattr(args, k) is None]
         if missing:
             raise ConfigError(f"train needs {', '.join(missing)} (or --resume DIR to continue a run)")
+        overrides = list(args.set or [])
+        if args.teacher is not None:  # absolute: config.json must name it from any working directory
+            overrides.append(f"teacher.run={json.dumps(str(Path(args.teacher).resolve()))}")
         cfg = make_config(
             args.preset or "paper",
-            args.set,
+            overrides,
             algo=args.algo,
             world=args.world,
             steps=args.steps,

@@ -22,6 +22,7 @@ JITTER = 3
 DISTURBANCE = 4
 CAMERA_NOISE = 5
 RANDOMIZATION = 6
+TRANSITION = 7  # the transition-curriculum draw (issue 15)
 
 
 def _lowbias32(x: Tensor) -> Tensor:

@@ -405,10 +405,19 @@ class Simulator:
             goal = torch.tensor(scen.goal, device=self.device).expand_as(start)
         else:
             # Starts alternate air / water by episode (paper), offset by the seed so that a batch starts
-            # half in each medium; the first goal is in the other medium.
-            start_in_water = (episode + seed) % 2 == 1
+            # half in each medium; the first goal is in the other medium. A transition episode (issue 15)
+            # starts just under the surface instead, so its first goal is in the air. Its draw has its
+            # own stream, and u < 0 never holds: with transition_fraction 0 every draw is as without it.
+            transition_u = rng.uniform(rng.derive_key(seed, episode, rng.TRANSITION), 1)[:, 0]
+            transition = transition_u < cfg.transition_fraction
+            start_in_water = ((episode + seed) % 2 == 1) | transition
+            lo, hi = task.medium_z_range(cfg, start_in_water)
+            start_z = (
+                torch.where(transition, cfg.transition_start_z_m[0], lo),
+                torch.where(transition, cfg.transition_start_z_m[1], hi),
+            )
             start = task.sample_positions(
-                cfg, self.geometry, rng.derive_key(seed, episode, rng.START), start_in_water
+                cfg, self.geometry, rng.derive_key(seed, episode, rng.START), start_in_water, z_range=start_z
             )
             yaw_u = rng.uniform(rng.derive_key(seed, episode, rng.START, 1), 1)[:, 0]
             yaw = (2.0 * yaw_u - 1.0) * math.pi

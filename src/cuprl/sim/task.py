@@ -54,6 +54,12 @@ class TaskConfig:
         min_goal_distance_m: sampled goals are at least this far from the vehicle (ours).
         start_jitter_m, start_jitter_yaw_rad: scenario start jitter, uniform +- (SPEC §9).
         sample_candidates: candidates drawn per sampled position; the first valid one is kept (ours).
+        transition_fraction: share in [0, 1] of training episodes that are *transition episodes*: they
+            start in water just under the surface, their first goal in the air; a per-episode uniform
+            draw keyed by (seed, episode) decides. Training episodes only (``scenario`` None); 0 leaves
+            every draw as without it (ours, issue 15).
+        transition_start_z_m: height range of a transition episode's start, m; inside
+            (floor_limit_z_m, 0). Its x, y are drawn as for any start (ours, issue 15).
     """
 
     scenario: str | None = None
@@ -73,9 +79,11 @@ class TaskConfig:
     start_jitter_m: float = _LIMITS.start_jitter_m
     start_jitter_yaw_rad: float = math.radians(5.0)
     sample_candidates: int = _LIMITS.sample_candidates
+    transition_fraction: float = 0.0
+    transition_start_z_m: tuple[float, float] = (-0.4, -0.15)
 
     def __post_init__(self) -> None:
-        for name in ("air_z_m", "water_z_m"):
+        for name in ("air_z_m", "water_z_m", "transition_start_z_m"):
             value = getattr(self, name)
             if not (isinstance(value, (tuple, list)) and len(value) == 2):
                 raise ConfigError(f"task.{name}={value!r} must be a (low, high) pair in m")
@@ -85,7 +93,7 @@ class TaskConfig:
             check_choice("task.scenario", self.scenario, (None, *SCENARIOS))
         check_choice("task.pose", self.pose, POSE_MODES)
         check_choice("task.reward", self.reward, REWARD_MODES)
-        for name in ("air_z_m", "water_z_m"):
+        for name in ("air_z_m", "water_z_m", "transition_start_z_m"):
             lo, hi = getattr(self, name)
             if not lo < hi:
                 raise ConfigError(
@@ -97,6 +105,16 @@ class TaskConfig:
             raise ConfigError("task: sampling ranges must lie inside (floor_limit_z_m, ceiling_limit_z_m)")
         if self.sample_candidates < 1:
             raise ConfigError(f"task.sample_candidates={self.sample_candidates} must be >= 1")
+        lo, hi = self.transition_start_z_m
+        if not (self.floor_limit_z_m < lo and hi < 0):
+            raise ConfigError(
+                f"task.transition_start_z_m={self.transition_start_z_m!r} must lie under the surface, "
+                f"inside (floor_limit_z_m, 0) = ({self.floor_limit_z_m}, 0)"
+            )
+        fraction = self.transition_fraction
+        if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 <= fraction <= 1:
+            raise ConfigError(f"task.transition_fraction={fraction!r} must be a number in [0, 1]")
+        object.__setattr__(self, "transition_fraction", float(fraction))
 
     @property
     def pose_dim(self) -> int:
@@ -176,12 +194,20 @@ def reward(
     return r
 
 
+def medium_z_range(cfg: TaskConfig, in_water: Tensor) -> tuple[Tensor, Tensor]:
+    """Each row's medium's sampling heights: (low, high), each (N,) float32 m; ``in_water`` (N,) bool."""
+    lo = torch.where(in_water, cfg.water_z_m[0], cfg.air_z_m[0])
+    hi = torch.where(in_water, cfg.water_z_m[1], cfg.air_z_m[1])
+    return lo, hi
+
+
 def sample_positions(
     cfg: TaskConfig,
     geometry: SceneGeometry,
     key: Tensor,
     in_water: Tensor,
     away_from: Tensor | None = None,
+    z_range: tuple[Tensor, Tensor] | None = None,
 ) -> Tensor:
     """Collision-free positions with ``cfg.clearance_m`` clearance, one per key, in the given medium.
 
@@ -193,6 +219,8 @@ def sample_positions(
         key: (N,) int64 RNG keys.
         in_water: (N,) bool, which height range to draw from.
         away_from: (N, 3) m or None.
+        z_range: (low, high), each (N,) m, the height range of each row instead of its medium's
+            (:func:`medium_z_range`); the draws are the same, only their scaling differs.
 
     Returns:
         (N, 3) float32 m.
@@ -200,8 +228,8 @@ def sample_positions(
     k = cfg.sample_candidates
     u = rng.uniform(key, 3 * k).reshape(-1, k, 3)
     half = geometry.half_width_m - cfg.clearance_m
-    lo = torch.where(in_water, cfg.water_z_m[0], cfg.air_z_m[0])[:, None]
-    hi = torch.where(in_water, cfg.water_z_m[1], cfg.air_z_m[1])[:, None]
+    lo, hi = medium_z_range(cfg, in_water) if z_range is None else z_range
+    lo, hi = lo[:, None], hi[:, None]
     cand = torch.stack(
         [(2 * u[..., 0] - 1) * half, (2 * u[..., 1] - 1) * half, lo + u[..., 2] * (hi - lo)], -1
     )

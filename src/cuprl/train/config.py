@@ -8,6 +8,7 @@ The tree (issue 13), each fact stored once::
     agent     AgentConfig: network sizes, learning rates, temperature, crops, contrastive weight, ...
     replay    ReplayConfig: capacity, alpha, beta0, eps, n_step
     schedule  Schedule: steps, num_envs, update_ratio, warm-up, evaluation, logs, checkpoints
+    teacher   TeacherConfig: run, checkpoint, mix_start, mix_steps, bc_steps (distillation, issue 15)
 
 Any leaf is set by its dotted path: ``--set env.task.progress_scale=1.0``, ``--set replay.alpha=0.6``,
 ``--set agent.hidden_dim=256``, ``--set schedule.update_ratio=0.25``. A preset is a partial tree.
@@ -41,6 +42,7 @@ DERIVED: dict[str, str] = {
     "agent.policy_input": "algo (cuprl.agents.ALGORITHMS)",
     "agent.contrastive": "algo (cuprl.agents.ALGORITHMS)",
     "agent.prioritized": "algo (cuprl.agents.ALGORITHMS)",
+    "agent.privileged_critic": "algo (cuprl.agents.ALGORITHMS)",
     "agent.image_size": "env.camera.width_px and env.camera.height_px",
     "agent.frame_stack": "env.frame_stack",
     "agent.range_beams": "env.range_sensor.beams",
@@ -53,7 +55,8 @@ DERIVED: dict[str, str] = {
     "env.camera_enabled": "what the algorithm reads (the state sac renders no camera)",
     "env.camera.render_rgb": "what the algorithm reads",
     "env.camera.render_depth": "what the algorithm reads",
-    "env.range_sensor.enabled": "what the algorithm reads (on for the state sac)",
+    "env.range_sensor.enabled": "what the algorithm reads (on for the state sac, and for training with a "
+    "privileged critic or a teacher)",
     "env.task.scenario": "the run: training episodes are random; cuprl evaluate runs the scenarios",
 }
 """Dotted leaves that follow from others (value: from what); setting one is a ConfigError."""
@@ -124,6 +127,46 @@ class Schedule:
         return max(1, math.ceil(max(0, self.steps - self.update_after_steps) * self.update_ratio))
 
 
+@dataclass(frozen=True)
+class TeacherConfig:
+    """The ``teacher`` table of a run's configuration: a state teacher to distil from
+    (:mod:`cuprl.train.teacher`, issue 15).
+
+    Attributes:
+        run: the teacher's run directory (a ``cuprl train --algo sac`` run); None: no teacher.
+            ``cuprl train --teacher RUN`` sets it (as an absolute path).
+        checkpoint: which of its checkpoints teaches: ``best`` or ``last``.
+        mix_start: β at step 0, the probability that an env executes the teacher's action.
+        mix_steps: env steps over which β falls linearly to 0.
+        bc_steps: env steps of teaching (behaviour cloning in every update); None: the whole run. After
+            it the student fine-tunes with its algorithm's own losses.
+    """
+
+    run: str | None = None
+    checkpoint: str = "best"
+    mix_start: float = 1.0
+    mix_steps: int = 16_000
+    bc_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.run is not None and not isinstance(self.run, str):
+            raise ConfigError(f"teacher.run={self.run!r} must be a run directory (a path) or null")
+        check_choice("teacher.checkpoint", self.checkpoint, ("best", "last"))
+        beta = self.mix_start
+        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not 0 <= beta <= 1:
+            raise ConfigError(f"teacher.mix_start={beta!r} must be a probability in [0, 1]")
+        for name in ("mix_steps", "bc_steps"):
+            value = getattr(self, name)
+            if name == "bc_steps" and value is None:
+                continue
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ConfigError(f"teacher.{name}={value!r} must be an integer >= 1")
+
+    @property
+    def enabled(self) -> bool:
+        return self.run is not None
+
+
 ENV_DEFAULTS: dict[str, Any] = {"dynamics": {"model": "kinematic"}}
 """Where a run's env differs from the simulator's defaults: training uses the ``kinematic`` vehicle, what
 the paper's Gazebo set-up effectively gave its agents (SPEC §3); set ``env.dynamics.model=hydrone`` for
@@ -151,6 +194,8 @@ class RunConfig:
             defaults, derived for this env.
         replay: the :class:`~cuprl.replay.ReplayConfig`; None (default): the defaults, derived.
         schedule: the :class:`Schedule`.
+        teacher: the :class:`TeacherConfig`: a state teacher to distil from (issue
+            15), off by default.
     """
 
     algo: str = "cuprl"
@@ -160,9 +205,10 @@ class RunConfig:
     agent: Any = None
     replay: Any = None
     schedule: Schedule = field(default_factory=Schedule)
+    teacher: TeacherConfig = field(default_factory=TeacherConfig)
 
     def __post_init__(self) -> None:
-        from cuprl.agents.config import AgentConfig, check_algorithm
+        from cuprl.agents.config import ALGORITHMS, AgentConfig, check_algorithm
         from cuprl.envs.config import EnvConfig
         from cuprl.replay import ReplayConfig
 
@@ -174,6 +220,13 @@ class RunConfig:
             raise ConfigError(f"RunConfig.env must be an EnvConfig, got {self.env!r}")
         if not isinstance(self.schedule, Schedule):
             raise ConfigError(f"RunConfig.schedule must be a Schedule, got {self.schedule!r}")
+        if not isinstance(self.teacher, TeacherConfig):
+            raise ConfigError(f"RunConfig.teacher must be a TeacherConfig, got {self.teacher!r}")
+        if self.teacher.enabled and ALGORITHMS[self.algo]["policy_input"] == "state":
+            raise ConfigError(
+                f"teacher.run is set for the state agent {self.algo!r}; a teacher distils into an image "
+                "algorithm (e.g. --algo cuprl)"
+            )
         given = {}
         for name, kind in (("agent", AgentConfig), ("replay", ReplayConfig)):
             value = getattr(self, name)
@@ -221,12 +274,18 @@ class RunConfig:
         It renders only what the algorithm reads: the state ``sac`` no camera and the range sensor
         (with ``range_beams > 0``); depth policies no RGB; RGB policies without a depth key no depth. With
         ``evaluation``, RGB policies get no depth at all (``cuprl``'s depth is a training-time contrastive
-        key only), which shows that ``cuprl`` acts from RGB and pose alone (paper §5).
+        key only), which shows that ``cuprl`` acts from RGB and pose alone (paper §5). Training with a
+        privileged critic or a teacher turns the range sensor on (their training-time input); evaluation
+        envs never have it, nor the transition curriculum (``env.task.transition_fraction``).
         """
         a, env = self.agent, self.env
+        if evaluation and env.task.transition_fraction:  # evaluations draw the plain training episodes
+            env = dataclasses.replace(env, task=dataclasses.replace(env.task, transition_fraction=0.0))
         if a.policy_input == "state":
             ranges = dataclasses.replace(env.range_sensor, enabled=a.range_beams > 0)
             return dataclasses.replace(env, camera_enabled=False, range_sensor=ranges)
+        if not evaluation and (a.privileged_critic or self.teacher.enabled):  # training-time inputs only
+            env = dataclasses.replace(env, range_sensor=dataclasses.replace(env.range_sensor, enabled=True))
         rgb = a.policy_input == "rgb" or (a.reads_rgb and not evaluation)
         depth = a.policy_input == "depth" or (a.reads_depth and not evaluation)
         depth = depth or env.depth_source == "stereo"  # stereo depth needs the depth image switched on
@@ -380,7 +439,13 @@ def _node_types():
     from cuprl.envs.config import EnvConfig
     from cuprl.replay import ReplayConfig
 
-    top = {"env": EnvConfig, "agent": AgentConfig, "replay": ReplayConfig, "schedule": Schedule}
+    top = {
+        "env": EnvConfig,
+        "agent": AgentConfig,
+        "replay": ReplayConfig,
+        "schedule": Schedule,
+        "teacher": TeacherConfig,
+    }
 
     def hints(cls) -> dict[str, Any]:
         if cls is RunConfig:
@@ -469,6 +534,7 @@ def config_from_dict(data: Mapping[str, Any], where: str = "config") -> RunConfi
 
     env = from_dict(EnvConfig, _merge(ENV_DEFAULTS, data.get("env", {})), "env")
     schedule = from_dict(Schedule, data.get("schedule", {}), "schedule")
+    teacher = from_dict(TeacherConfig, data.get("teacher", {}), "teacher")
     top = {k: data[k] for k in ("algo", "seed", "device") if k in data}
     algo = top.get("algo", "cuprl")
     if not isinstance(algo, str):
@@ -478,7 +544,7 @@ def config_from_dict(data: Mapping[str, Any], where: str = "config") -> RunConfi
     if algo not in ALGORITHMS:  # the RunConfig raises the full message; fail before deriving
         return RunConfig(algo=algo)
     agent, replay = _derive(algo, env, data.get("agent", {}), data.get("replay", {}), schedule)
-    return RunConfig(env=env, agent=agent, replay=replay, schedule=schedule, **top)
+    return RunConfig(env=env, agent=agent, replay=replay, schedule=schedule, teacher=teacher, **top)
 
 
 _FORMAT_1 = {

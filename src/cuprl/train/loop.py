@@ -21,6 +21,9 @@ flies its episodes on :func:`cuprl.evaluate.episodes.run_episodes`, ``cuprl eval
 evaluation that beats the best so far (mean scenario success when logged, else ``eval/success``; ties
 broken by ``eval/return``) the agent is also saved as ``best.pt``.
 
+Distillation: with a ``teacher`` (``cfg.teacher.run``), the teacher's mixture acts while it teaches and
+every update is given its labels (:mod:`cuprl.train.teacher`); the random-action warm-up is skipped.
+
 Resume: the checkpoint keeps the agent (networks, optimizers, generator), the step and update counts,
 the torch / numpy / python RNG states, the random-action generator, the env reset seed and the number
 of CSV rows written; ``replay.pt`` beside it keeps the replay buffer (frames, priorities, ring cursor)
@@ -67,6 +70,7 @@ from cuprl.train.rundir import (
     run_world,
     write_checkpoint,
 )
+from cuprl.train.teacher import Teacher
 
 EVAL_SEED_OFFSET = 100_000
 """Eval env seed = ``seed + EVAL_SEED_OFFSET`` (its envs get consecutive seeds from there)."""
@@ -163,6 +167,7 @@ class _Run:
         spec = self.env.observation_spec  # what the replay stores and the agent reads (issue 13 §5)
         self.agent = Agent.for_spec(self.agent_cfg, spec, self.device, seed=cfg.seed)
         self.replay = ReplayBuffer.for_spec(cfg.replay, spec, k, self.device, seed=cfg.seed)
+        self.teacher = Teacher(cfg.teacher, cfg, self.device) if cfg.teacher.enabled else None
         self.action_gen = torch.Generator(device=self.device)
         self.action_gen.manual_seed(cfg.seed + 2)
         self.step, self.updates, self.csv_rows, self.elapsed_s = 0, 0, 0, 0.0
@@ -250,6 +255,10 @@ class _Run:
         return True
 
     def _act(self, obs) -> torch.Tensor:
+        if self.teacher is not None and self.teacher.teaching(self.step):  # DAgger's mixture
+            self._record({"train/teacher_mix": self.teacher.mix_probability(self.step)})
+            student = self.agent.act(obs, deterministic=True)
+            return self.teacher.mix(student, obs, self.step, self.action_gen)
         if self.step < self.cfg.schedule.random_steps:
             return self._random_action()
         return self.agent.act(obs, deterministic=False)  # one forward for all K envs
@@ -276,7 +285,9 @@ class _Run:
             with t("replay_sample"):
                 batch = self.replay.sample(self.agent_cfg.batch_size)
             with t("update"):
-                metrics = self.agent.update(batch, self.updates, buffer=self.replay)
+                teaching = self.teacher is not None and self.teacher.teaching(self.step)
+                labels = self.teacher.labels(batch) if teaching else None
+                metrics = self.agent.update(batch, self.updates, buffer=self.replay, teacher=labels)
             self.updates += 1
             bad = {key: v for key, v in metrics.items() if not math.isfinite(v)}
             if bad:
