@@ -222,11 +222,10 @@ def test_an_rgb_policy_runs_without_depth_and_a_depth_policy_cannot():
 
 
 # ---------------------------------------------------------------------- trained runs
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    from cuprl.train import make_config, train
+def tiny_config(algo):
+    """A 40-step ``tiny`` run of ``algo`` on ``empty``, 16 px images."""
+    from cuprl.train import make_config
 
-    run = tmp_path_factory.mktemp("eval") / "run"
     overrides = {
         "env.camera.width_px": PX,
         "env.camera.height_px": PX,
@@ -241,8 +240,24 @@ def tiny_run(tmp_path_factory):
         "agent.batch_size": 8,
         "agent.hidden_dim": 16,
     }
-    cfg = make_config("tiny", overrides, algo="cuprl", world="empty", steps=40, seed=0, device="cpu")
-    train(cfg, run, progress=False)
+    return make_config("tiny", overrides, algo=algo, world="empty", steps=40, seed=0, device="cpu")
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from cuprl.train import train
+
+    run = tmp_path_factory.mktemp("eval") / "run"
+    train(tiny_config("cuprl"), run, progress=False)
+    return run
+
+
+@pytest.fixture(scope="module")
+def tiny_state_run(tmp_path_factory):
+    from cuprl.train import train
+
+    run = tmp_path_factory.mktemp("eval_sac") / "run"
+    train(tiny_config("sac"), run, progress=False)
     return run
 
 
@@ -335,3 +350,89 @@ def test_mp4_video_has_one_frame_per_position(tiny_run, tmp_path):
     frames = imageio.mimread(video)
     steps = int(np.load(out / "trajectories.npz")["lengths"][0])
     assert len(frames) == steps and frames[0].ndim == 3
+
+
+# ---------------------------------------------------------------------- looks: --water, --randomize
+def _first_frames(tiny_run, out, **looks):
+    """The summary and each episode's first RGB frame (3, H, W) of 3 water-air episodes with no start
+    jitter: the runs' scenario starts are then identical, so only the look can tell episodes apart."""
+    (done,) = evaluate_run(
+        tiny_run,
+        scenario="water-air",
+        episodes=3,
+        out=out,
+        video=3,
+        max_steps=1,
+        jitter_m=0.0,
+        jitter_yaw_deg=0.0,
+        **looks,
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    return summary, [done.results.frames[i][0]["rgb"] for i in range(3)]
+
+
+def test_a_water_preset_changes_the_rgb_the_policy_sees(tiny_run, tmp_path):
+    base, default = _first_frames(tiny_run, tmp_path / "default")
+    summary, turbid = _first_frames(tiny_run, tmp_path / "turbid", water="turbid")
+    assert (base["water"], base["randomize"]) == ("default", False)
+    assert (summary["water"], summary["randomize"]) == ("turbid", False)
+    for frames in (default, turbid):  # one look for every episode
+        assert all(np.array_equal(frames[0], f) for f in frames)
+    # Turbid water (Jerlov 9C) absorbs blue fastest and its veiling light has a third of default's blue.
+    assert turbid[0][2].mean() < default[0][2].mean() - 20
+
+
+def test_randomize_draws_a_seeded_look_per_episode(tiny_run, tmp_path):
+    summary, frames = _first_frames(tiny_run, tmp_path / "a", randomize=True)
+    assert summary["randomize"] is True and summary["water"] is None  # each episode draws its water
+    assert summary["camera_noise"] is False
+    assert not any(np.array_equal(frames[i], frames[j]) for i, j in ((0, 1), (0, 2), (1, 2)))
+    again, frames_again = _first_frames(tiny_run, tmp_path / "b", randomize=True)
+    assert all(np.array_equal(f, g) for f, g in zip(frames, frames_again))
+    assert (tmp_path / "a" / "episodes.csv").read_text() == (tmp_path / "b" / "episodes.csv").read_text()
+    assert again["success_pct"] == summary["success_pct"]
+
+
+def test_randomize_sets_the_default_ranges_and_leaves_the_camera_noise():
+    from cuprl.evaluate.run import env_options
+    from cuprl.sim.randomization import RandomizationConfig
+
+    cfg = tiny_config("cuprl")
+    looks = env_options(cfg, randomize=True)["config"].randomization
+    assert looks == RandomizationConfig(enabled=True)
+    noisy = env_options(cfg, camera_noise=True, randomize=True)["config"].randomization
+    assert noisy == RandomizationConfig(enabled=True, camera_noise=True)
+    assert env_options(cfg, water="clear")["config"].camera.water == "clear"
+    with pytest.raises(ConfigError, match="--water or --randomize, not both"):
+        env_options(cfg, randomize=True, water="clear")
+    with pytest.raises(ConfigError, match="choose"):
+        env_options(cfg, water="murky")
+
+
+@pytest.mark.parametrize("algo, reads", [("sac", "no camera"), ("curl-depth", "rendered depth alone")])
+def test_looks_are_refused_for_a_policy_that_reads_no_rgb(algo, reads):
+    from cuprl.evaluate.run import env_options
+
+    cfg = tiny_config(algo)
+    with pytest.raises(ConfigError, match=f"--randomize: the {algo} policy reads {reads}"):
+        env_options(cfg, randomize=True)
+    with pytest.raises(ConfigError, match=f"--water turbid: the {algo} policy reads {reads}"):
+        env_options(cfg, water="turbid")
+
+
+@pytest.mark.parametrize("option", [["--randomize"], ["--water", "clear"]])
+def test_cli_refuses_looks_for_a_state_policy_in_one_line(tiny_state_run, tmp_path, option, capsys):
+    args = ["evaluate", "--run", str(tiny_state_run), "--episodes", "1", "--out", str(tmp_path / "ev")]
+    assert main([*args, "--scenario", "air-water", *option]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and err.startswith(f"error: {option[0]}") and "reads no camera" in err
+    assert not (tmp_path / "ev").exists()
+
+
+def test_cli_rejects_an_unknown_water_preset(tiny_run, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--run", str(tiny_run), "--water", "murky"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and "invalid choice: 'murky'" in lines[0] and "turbid" in lines[0]

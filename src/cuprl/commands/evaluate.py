@@ -11,6 +11,7 @@ from cuprl.argtypes import count, positive_int
 from cuprl.commands.options import add_device, add_episodes, add_seed, add_threads, torch_threads
 from cuprl.evaluate.protocol import DEFAULT_BATCH, DEFAULT_EPISODES
 from cuprl.evaluate.video import VIDEO_FORMATS
+from cuprl.sim.water import WATER_PRESETS
 from cuprl.sim.world import SCENARIOS
 from cuprl.train.rundir import CHECKPOINTS
 
@@ -22,7 +23,12 @@ DESCRIPTION = (
     "collision, timeout %, 95% Wilson interval of the success rate, final distance median/min/max, steps "
     "to goal), episodes.csv (outcome, steps, final distance, path length, medium crossings, return, seed) "
     "and trajectories.npz into --out (default RUN/eval/<world>_<scenario>/). RGB policies (cuprl, curl) "
-    "run with depth rendering off. Default --world: the run's world's -test counterpart (pool4 -> "
+    "run with depth rendering off. --randomize draws each episode's look (water preset and its "
+    "coefficients, sun, ambient light, material tints and textures; SPEC §5.3 at its default ranges) from "
+    "its seed; --water evaluates under one water preset instead of the run's; summary.json records both "
+    "(randomize, water). Both change the RGB image only: not for sac (no camera; nor --camera-noise) "
+    "or depth-only policies. "
+    "Default --world: the run's world's -test counterpart (pool4 -> "
     "pool4-test, maze -> maze-test), else the run's world; default --scenario: air-water, then water-air."
 )
 
@@ -74,6 +80,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="per-step camera noise (RGB Gaussian, depth noise growing with range), for image policies",
     )
     parser.add_argument(
+        "--randomize",
+        action="store_true",
+        help="per-episode looks: water, sun, ambient light, material tints and textures (SPEC §5.3 default "
+        "ranges, seeded by the episode), for RGB policies; no camera noise (add --camera-noise)",
+    )
+    parser.add_argument(
+        "--water",
+        choices=tuple(WATER_PRESETS),
+        help="water preset to evaluate under, instead of the run's (env.camera.water), for RGB policies; "
+        "not with --randomize, which draws the water",
+    )
+    parser.add_argument(
         "--checkpoint",
         choices=tuple(CHECKPOINTS),
         default="last",
@@ -104,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
             jitter_m=args.jitter_m,
             jitter_yaw_deg=args.jitter_yaw_deg,
             camera_noise=args.camera_noise,
+            randomize=args.randomize,
+            water=args.water,
             log=lambda text: print(text, flush=True),
         )
     return 0

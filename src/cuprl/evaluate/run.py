@@ -9,7 +9,13 @@ deterministic episodes each. What varies between episodes, all seeded by the epi
 - with the run's dynamics ``hydrone``: the wind (σ 0.3, 0.3, 0.05 m/s, 5 s correlation) and water
   current (σ 0.05, 0.05, 0.01 m/s, 10 s), Ornstein-Uhlenbeck processes started from their stationary
   distribution (``HydroneParams``). With ``kinematic`` (the training default) there are no disturbances:
-  the start jitter is all that differs, and episodes that start alike end alike.
+  the start jitter is all that differs, and episodes that start alike end alike;
+- with ``randomize`` (issue 15 §4): the episode's look, SPEC §5.3 at its default ranges (the water drawn
+  from the presets and jittered, the sun, the ambient light, each material's tint and texture scale).
+
+``water`` evaluates under one water preset (:data:`cuprl.sim.water.WATER_PRESETS`) instead of the run's
+``env.camera.water``. Both change only the RGB image: a policy that reads no RGB (``sac``, or the depth
+policies without stereo depth) takes neither; one without a camera (``sac``) takes no ``camera_noise``.
 
 The env is the run's (image size, dynamics, frame stack). It renders only what the policy reads: an RGB
 policy (``cuprl``, ``curl``) runs with depth rendering off (``depth=False``, no ``depth`` in the
@@ -37,6 +43,7 @@ from cuprl.evaluate.episodes import (
 )
 from cuprl.evaluate.outputs import SUMMARY_FILE, VIDEO_DIR, summary_text, write_results
 from cuprl.evaluate.protocol import DEFAULT_BATCH, DEFAULT_EPISODES
+from cuprl.sim.randomization import RandomizationConfig
 from cuprl.sim.world import SCENARIOS
 from cuprl.train.rundir import EVAL_DIR
 
@@ -66,6 +73,8 @@ def env_options(
     jitter_m: float | None = None,
     jitter_yaw_deg: float | None = None,
     camera_noise: bool = False,
+    randomize: bool = False,
+    water: str | None = None,
 ) -> dict[str, Any]:
     """The evaluation env's arguments for a run's :class:`~cuprl.train.RunConfig` (module docstring).
 
@@ -75,6 +84,17 @@ def env_options(
         jitter_m, jitter_yaw_deg: the scenario start jitter, ± m in x, y, z and ± deg in yaw (None: the
             run's, SPEC §9: 0.1 m, 5°); larger values make episodes differ more.
         camera_noise: per-step camera noise (RGB Gaussian, depth noise growing with range; SPEC §5.3).
+        randomize: per-episode appearance randomization (SPEC §5.3) at :class:`RandomizationConfig`'s
+            default ranges, whatever the run's; the camera noise stays as the run and ``camera_noise`` set
+            it.
+        water: a water preset name (:data:`cuprl.sim.water.WATER_PRESETS`) replacing the run's
+            ``env.camera.water``; None keeps the run's.
+
+    Raises:
+        ConfigError: ``camera_noise`` for a policy that reads no camera; ``randomize`` or ``water`` for one
+            that reads no RGB either (state, or rendered depth alone: the look shades RGB only); ``water``
+            when the randomization draws each episode's water (``randomize``, or the run's own); an unknown
+            ``water`` preset.
     """
     options = cfg.env_kwargs(evaluation=True)  # RGB policies: no depth; state: ranges, no camera
     env = options["config"]
@@ -90,11 +110,48 @@ def env_options(
                 f"--camera-noise: the {cfg.algo} policy reads no camera, so there is no camera noise to add"
             )
         randomization = dataclasses.replace(randomization, camera_noise=True)
-    options["config"] = dataclasses.replace(env, task=task, randomization=randomization)
+    blind = _blind_to_looks(env)
+    if randomize:
+        if blind:
+            raise ConfigError(
+                f"--randomize: the {cfg.algo} policy reads {blind}, so no look it sees would vary"
+            )
+        randomization = RandomizationConfig(
+            enabled=True,
+            camera_noise=randomization.camera_noise,
+            rgb_noise_std=randomization.rgb_noise_std,
+            depth_noise_m_per_m2=randomization.depth_noise_m_per_m2,
+        )
+    camera = env.camera
+    if water is not None:
+        if blind:
+            raise ConfigError(f"--water {water}: the {cfg.algo} policy reads {blind}, which no water changes")
+        if randomization.enabled and randomization.waters:
+            why, fix = (
+                ("--randomize", "give --water or --randomize, not both")
+                if randomize
+                else ("the run's randomization (randomization.enabled)", "leave --water out")
+            )
+            raise ConfigError(
+                f"--water {water}: {why} draws every episode's water from {', '.join(randomization.waters)}; "
+                + fix
+            )
+        camera = dataclasses.replace(camera, water=water)  # CameraConfig checks the preset name
+    options["config"] = dataclasses.replace(env, task=task, randomization=randomization, camera=camera)
     if video:
         options["camera"] = True
         options["rgb"] = True
     return {**options, "compile": compile}
+
+
+def _blind_to_looks(env) -> str | None:
+    """What a policy reads when the water and lighting shade none of it (SPEC §5.3 changes RGB only; stereo
+    depth is matched from RGB), else None."""
+    if not env.camera_enabled:
+        return "no camera"
+    if not env.camera.render_rgb and env.depth_source != "stereo":
+        return "rendered depth alone"
+    return None
 
 
 def evaluate_run(
@@ -115,6 +172,8 @@ def evaluate_run(
     jitter_m: float | None = None,
     jitter_yaw_deg: float | None = None,
     camera_noise: bool = False,
+    randomize: bool = False,
+    water: str | None = None,
 ) -> list[RunEvaluation]:
     """Evaluate a ``cuprl train`` run's checkpoint and write one evaluation directory per scenario.
 
@@ -130,7 +189,9 @@ def evaluate_run(
         compile: render under ``torch.compile`` (see :func:`env_options`).
         log: ``log(text)`` for progress and summary lines (e.g. ``print``); None is silent.
         checkpoint: ``last`` (``checkpoint.pt``) or ``best`` (``best.pt``, the best evaluation in training).
-        jitter_m, jitter_yaw_deg, camera_noise: see :func:`env_options`.
+        jitter_m, jitter_yaw_deg, camera_noise, randomize, water: see :func:`env_options`. The summary
+            records ``randomize`` (the look drawn per episode, by ``randomize`` or the run's own
+            randomization) and ``water`` (the preset rendered; None when each episode draws its own).
 
     Returns:
         One :class:`RunEvaluation` per scenario, in order.
@@ -138,7 +199,7 @@ def evaluate_run(
     Raises:
         CheckpointError: no run or no checkpoint at ``run_dir``.
         ConfigError: a bad scenario or count, a world without the scenario, ``out`` with both scenarios,
-            MP4 without imageio.
+            MP4 without imageio, a camera option the policy cannot take (:func:`env_options`).
     """
     from cuprl.envs.huauv_nav import resolve_device
     from cuprl.evaluate.video import check_video_format, write_videos
@@ -170,8 +231,8 @@ def evaluate_run(
     for name in scenarios:  # fail before the first scenario runs, not between them
         check_scenario(loaded, name)
     max_steps = cfg.max_episode_steps if max_steps is None else max_steps
-    options = env_options(cfg, video > 0, compile, jitter_m, jitter_yaw_deg, camera_noise)
-    task = options["config"].task
+    options = env_options(cfg, video > 0, compile, jitter_m, jitter_yaw_deg, camera_noise, randomize, water)
+    task, looks = options["config"].task, options["config"].randomization
 
     def policy(obs) -> torch.Tensor:
         return agent.act(obs, deterministic=True)
@@ -205,6 +266,8 @@ def evaluate_run(
             start_jitter_m=task.start_jitter_m,
             start_jitter_yaw_deg=round(math.degrees(task.start_jitter_yaw_rad), 6),
             camera_noise=camera_noise,
+            randomize=looks.enabled,
+            water=None if looks.enabled and looks.waters else options["config"].camera.water,
             dynamics=cfg.dynamics,
             disturbances="wind and current (hydrone)" if cfg.dynamics == "hydrone" else "none (kinematic)",
             image_size=cfg.image_size,
