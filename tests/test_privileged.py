@@ -173,7 +173,7 @@ def test_bc_gradient_reaches_the_encoder():
     batch = synthetic_batch(agent.cfg, 16)
     labels = PolicyLabels(torch.zeros(16, 3), torch.zeros(16, 3))
     h = agent.critic.encoder.forward_conv(batch.depth)
-    bc = agent._bc_loss(h, batch.pose, labels)
+    bc, _ = agent._bc_loss(h, batch.pose, labels)
     bc.backward()
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.critic.encoder.convs.parameters())
 

@@ -263,3 +263,14 @@ def test_cli_report_prints_where_the_report_is(tmp_path, capsys):
     assert (tmp_path / "rep/figures/fig5a_training_pool4.png").read_bytes()[:8] == PNG_SIGNATURE
     assert main(["report", str(tmp_path / "missing"), "--out", str(tmp_path / "rep")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_distilled_runs_are_kept_apart_from_the_plain_algorithm(tmp_path):
+    plain = write_run(tmp_path, "plain", "cuprl", 0, world="empty", evals=[("empty", "air-water")])
+    distilled = write_run(tmp_path, "dist", "cuprl", 0, world="empty", evals=[("empty", "air-water")])
+    config = json.loads((distilled / "config.json").read_text())
+    (distilled / "config.json").write_text(json.dumps({**config, "teacher": "/runs/sac"}))
+    assert [r.algo for r in load_runs([plain, distilled])] == ["cuprl", "cuprl (distilled)"]
+    assert len(pool_evals(load_runs([plain, distilled]))) == 2
+    text = build_report([plain, distilled], tmp_path / "out").read_text()
+    assert "| CUPRL | RGB | 1 |" in text and "| CUPRL (distilled) | RGB | 1 |" in text

@@ -363,7 +363,8 @@ class Agent:
             Namespaced float metrics: ``train/critic_loss``, ``train/q_mean``, ``train/target_q_mean``,
             ``train/td_abs_mean``, ``train/alpha``; with a contrastive pair ``train/contrastive_loss``,
             ``train/contrastive_acc``; on actor steps ``train/actor_loss``, ``train/alpha_loss``,
-            ``train/entropy`` (−log π mean); with a teacher ``train/bc_loss``.
+            ``train/entropy`` (−log π mean); with a teacher ``train/bc_loss`` and its mean-action part
+            ``train/bc_action_mse``.
         """
         metrics, td_abs = self.update_with_priorities(batch, step, teacher)
         if buffer is not None:
@@ -412,9 +413,9 @@ class Agent:
             loss = loss + cfg.contrastive_weight * c_loss
             out["train/contrastive_loss"], out["train/contrastive_acc"] = c_loss.detach(), c_acc
         if teacher is not None:  # distillation: the actor imitates, through the encoder's trunk h
-            bc = self._bc_loss(h, pose, teacher)
+            bc, action_error = self._bc_loss(h, pose, teacher)
             loss = loss + cfg.bc_weight * bc
-            out["train/bc_loss"] = bc.detach()
+            out["train/bc_loss"], out["train/bc_action_mse"] = bc.detach(), action_error
             self.actor_opt.zero_grad(set_to_none=True)
         self.critic_opt.zero_grad(set_to_none=True)
         if self.encoder_opt is not None:
@@ -458,9 +459,9 @@ class Agent:
             pair.append(x * scale)
         return pair[0], pair[1]
 
-    def _bc_loss(self, h: Tensor, pose: Tensor, teacher: PolicyLabels) -> Tensor:
+    def _bc_loss(self, h: Tensor, pose: Tensor, teacher: PolicyLabels) -> tuple[Tensor, Tensor]:
         """Behaviour cloning: squared error of the actor's tanh(μ) and log σ (on trunk ``h``, with grad)
-        to the teacher's."""
+        to the teacher's; also the detached mean-action part alone."""
         mu, _, _, log_std = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
         action = teacher.action.to(self.device, torch.float32)
         teacher_log_std = teacher.log_std.to(self.device, torch.float32)
@@ -470,7 +471,7 @@ class Agent:
                 f"student's actions are {tuple(mu.shape)}"
             )
         err = (mu - action).pow(2).mean()
-        return err + BC_LOG_STD_WEIGHT * (log_std - teacher_log_std).pow(2).mean()
+        return err + BC_LOG_STD_WEIGHT * (log_std - teacher_log_std).pow(2).mean(), err.detach()
 
     def _training_views(self, batch: Any, b: int) -> tuple[Tensor, Tensor, Tensor | None]:
         """(obs view, next-obs view, key view or None), cropped (and shifted) with the agent's generator."""

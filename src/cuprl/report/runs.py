@@ -96,7 +96,10 @@ class Run:
 
     @property
     def algo(self) -> str:
-        return str(self.config["algo"])
+        """The algorithm, with :data:`DISTILLED` appended for a run distilled from a teacher (issue 15), so
+        the report keeps it apart from the plain algorithm's runs."""
+        algo = str(self.config["algo"])
+        return algo + DISTILLED if self.config.get("teacher") else algo
 
     @property
     def train_world(self) -> str:
@@ -123,6 +126,15 @@ class Run:
         values = self.metrics[metric]
         keep = np.isfinite(values) & np.isfinite(self.metrics[x])
         return self.metrics[x][keep], values[keep]
+
+
+DISTILLED = " (distilled)"
+"""Appended to the algorithm of a run trained with ``--teacher`` (:attr:`Run.algo`)."""
+
+
+def base_algo(algo: str) -> str:
+    """The registered algorithm of a report label (:attr:`Run.algo`)."""
+    return algo.removesuffix(DISTILLED)
 
 
 def world_label(world: str) -> str:
@@ -195,6 +207,7 @@ def _flat_view(tree: dict[str, Any]) -> dict[str, Any]:
         "image_size": get("env", "camera", "width_px"),
         "agent": tree.get("agent"),
         "resumes": tree.get("resumes", []),
+        "teacher": get("teacher", "run"),
     }
 
 

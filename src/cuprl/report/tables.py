@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from cuprl.agents.config import ALGORITHM_LABELS, ALGORITHMS
-from cuprl.report.runs import Pooled, Run
+from cuprl.report.runs import Pooled, Run, base_algo
 from cuprl.sim.world import SCENARIOS
 
 ALGO_ORDER = tuple(ALGORITHMS)
@@ -45,18 +45,21 @@ PAPER_TABLES: dict[tuple[str, str], dict] = {
 
 
 def algo_name(algo: str) -> str:
-    return ALGORITHM_LABELS.get(algo, algo)
+    """The paper's name of a report label (``cuprl (distilled)`` → ``CUPRL (distilled)``)."""
+    base = base_algo(algo)
+    return ALGORITHM_LABELS.get(base, base) + algo[len(base) :]
 
 
 def image_of(algo: str, runs: Sequence[Run] = ()) -> str:
     """The Image column: RGB / Depth / State, from the registry or a custom run's ``agent.policy_input``."""
-    key = ALGORITHMS.get(algo, {}).get("policy_input")
+    key = ALGORITHMS.get(base_algo(algo), {}).get("policy_input")
     key = key or next((r.policy_input for r in runs if r.policy_input), None)
     return IMAGES.get(key, key or "?")
 
 
 def algo_sort_key(algo: str) -> tuple[int, str]:
-    return (ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER), algo)
+    base = base_algo(algo)
+    return (ALGO_ORDER.index(base) if base in ALGO_ORDER else len(ALGO_ORDER), algo)
 
 
 def fmt_rate(mean_std: tuple[float, float | None], ci95: tuple[float, float] | None = None) -> str:
