@@ -4,13 +4,13 @@
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
 # Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
-#         teacher distill_pool4 priv_pool4 (issue 15); report
+#         teacher distill_pool4 priv_pool4 looks (issue 15); report
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-GROUPS_TO_RUN=("${@:-sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher distill_pool4 priv_pool4 report}")
+GROUPS_TO_RUN=("${@:-sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher distill_pool4 priv_pool4 looks report}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
        --set schedule.checkpoint_every_steps=16000)
@@ -81,6 +81,21 @@ priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 ra
         train cuprl-priv pool4 priv_pool4 "$seed" 48000
         evaluate "$OUT/priv_pool4/seed$seed" pool4
         evaluate "$OUT/priv_pool4/seed$seed" pool4-test
+    done
+}
+
+looks() {  # issue 15 §4: the image runs under random looks and each water preset, on pool4
+    for run in "$OUT"/distill_pool4/seed* "$OUT"/priv_pool4/seed*; do
+        for look in randomize clear coastal turbid; do
+            local flag=(--water "$look")
+            [ "$look" = randomize ] && flag=(--randomize)
+            for scenario in air-water water-air; do
+                local dir="$run/eval_looks/${look}_$scenario"
+                [ -f "$dir/summary.json" ] && continue
+                "$CUPRL" evaluate --run "$run" --world pool4 --scenario "$scenario" --episodes 200 \
+                    --checkpoint best --device cpu --threads 1 --out "$dir" "${flag[@]}"
+            done
+        done
     done
 }
 

@@ -299,25 +299,25 @@ class Agent:
         Returns:
             (B, A) float32 actions in (−1, 1), on the agent's device.
         """
-        pose = self._tensor(_get(obs, "pose"), "pose").to(torch.float32)
-        x = self._policy_obs(obs, next_obs=False, batch=pose.shape[0])
-        if self.cfg.crop_size is not None:
-            x = center_crop(x, self.cfg.crop_size)
-        h = self.critic.encoder.forward_conv(x)
-        mu, pi, _, _ = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
+        mu, pi, _ = self._policy(obs)
         return mu if deterministic else pi
 
     @torch.no_grad()
     def policy_labels(self, obs: Any) -> PolicyLabels:
         """The policy's deterministic action and log σ on ``obs`` (read as :meth:`act` reads it): what a
         teacher gives its student to imitate."""
+        mu, _, log_std = self._policy(obs)
+        return PolicyLabels(mu, log_std)
+
+    def _policy(self, obs: Any) -> tuple[Tensor, Tensor, Tensor]:
+        """(tanh μ, a sample, log σ) of the policy on an observation (centre-cropped where it crops)."""
         pose = self._tensor(_get(obs, "pose"), "pose").to(torch.float32)
         x = self._policy_obs(obs, next_obs=False, batch=pose.shape[0])
         if self.cfg.crop_size is not None:
             x = center_crop(x, self.cfg.crop_size)
         h = self.critic.encoder.forward_conv(x)
-        mu, _, _, log_std = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
-        return PolicyLabels(mu, log_std)
+        mu, pi, _, log_std = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
+        return mu, pi, log_std
 
     def _tensor(self, x: Any, name: str) -> Tensor:
         if x is None:
