@@ -4,13 +4,16 @@
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
 # Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
-#         teacher distill_pool4 priv_pool4 looks (issue 15); report
+#         teacher teacher_wide distill_pool4 distill_wide_pool4 priv_pool4 priv_distill_ft_pool4
+#         priv_ft_wide_pool4 looks (issue 15); report
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-GROUPS_TO_RUN=("${@:-sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher distill_pool4 priv_pool4 looks report}")
+ALL="sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
+ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 looks report"
+GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
        --set schedule.checkpoint_every_steps=16000)
@@ -68,6 +71,32 @@ teacher() {  # the state teacher of issue 15: state sac on pool4, seed 0, 160 00
     evaluate "$OUT/teacher/seed0" pool4-test
 }
 
+teacher_wide() {  # a conservative teacher: the same, trained with a 0.8 m collision radius (0.62 m in SPEC)
+    train sac pool4 teacher_wide 0 160000 "${EVERY[@]}" --set env.task.collision_radius_m=0.8
+    evaluate "$OUT/teacher_wide/seed0" pool4
+    evaluate "$OUT/teacher_wide/seed0" pool4-test
+}
+
+distill_wide_pool4() {  # cuprl distilled from the conservative teacher, three seeds
+    for seed in 0 1 2; do
+        train cuprl pool4 distill_wide_pool4 "$seed" 48000 --teacher "$OUT/teacher_wide/seed0"
+        evaluate "$OUT/distill_wide_pool4/seed$seed" pool4
+        evaluate "$OUT/distill_wide_pool4/seed$seed" pool4-test
+    done
+}
+
+priv_distill_ft_pool4() {  # cuprl-priv distilled from the teacher for 32k steps, then RL fine-tuning
+    train cuprl-priv pool4 priv_distill_ft_pool4 0 48000 --teacher "$OUT/teacher/seed0" --set teacher.bc_steps=32000
+    evaluate "$OUT/priv_distill_ft_pool4/seed0" pool4
+    evaluate "$OUT/priv_distill_ft_pool4/seed0" pool4-test
+}
+
+priv_ft_wide_pool4() {  # the same from the conservative teacher
+    train cuprl-priv pool4 priv_ft_wide_pool4 0 48000 --teacher "$OUT/teacher_wide/seed0" --set teacher.bc_steps=32000
+    evaluate "$OUT/priv_ft_wide_pool4/seed0" pool4
+    evaluate "$OUT/priv_ft_wide_pool4/seed0" pool4-test
+}
+
 distill_pool4() {  # cuprl distilled from the teacher (DAgger; RGB + pose at test time), three seeds
     for seed in 0 1 2; do
         train cuprl pool4 distill_pool4 "$seed" 48000 --teacher "$OUT/teacher/seed0"
@@ -76,8 +105,8 @@ distill_pool4() {  # cuprl distilled from the teacher (DAgger; RGB + pose at tes
     done
 }
 
-priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 range beams), three seeds
-    for seed in 0 1 2; do
+priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 range beams); seed 0 only so far
+    for seed in 0; do
         train cuprl-priv pool4 priv_pool4 "$seed" 48000
         evaluate "$OUT/priv_pool4/seed$seed" pool4
         evaluate "$OUT/priv_pool4/seed$seed" pool4-test
@@ -85,7 +114,7 @@ priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 ra
 }
 
 looks() {  # issue 15 §4: the image runs under random looks and each water preset, on pool4
-    for run in "$OUT"/distill_pool4/seed* "$OUT"/priv_pool4/seed*; do
+    for run in "$OUT"/distill_wide_pool4/seed*; do
         for look in randomize clear coastal turbid; do
             local flag=(--water "$look")
             [ "$look" = randomize ] && flag=(--randomize)
