@@ -22,7 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from cuprl.report.runs import SCENARIOS, Pooled, Run, RunDirError, load_episodes, load_trajectories
+from cuprl.report.runs import (
+    SCENARIOS,
+    Pooled,
+    Run,
+    RunDirError,
+    base_algo,
+    load_episodes,
+    load_trajectories,
+)
 from cuprl.report.tables import ALGO_ORDER, algo_name, algo_sort_key
 
 MA_WINDOW = 10
@@ -59,8 +67,12 @@ def _save(fig, path: Path) -> Path:
 
 
 def _color(algo: str) -> str:
-    # A stable index for unknown names (str hash() is salted per process).
-    return _COLORS[ALGO_ORDER.index(algo) if algo in ALGO_ORDER else sum(algo.encode()) % len(_COLORS)]
+    """The algorithm's colour: one per registered algorithm; a distilled run's is four places on from its
+    algorithm's (so CUPRL and CUPRL (distilled) differ); others by a hash of the name."""
+    base = base_algo(algo)
+    if base not in ALGO_ORDER:  # a stable index (str hash() is salted per process)
+        return _COLORS[sum(algo.encode()) % len(_COLORS)]
+    return _COLORS[(ALGO_ORDER.index(base) + 4 * (base != algo)) % len(_COLORS)]
 
 
 # ---------------------------------------------------------------------- Fig. 5
