@@ -5,14 +5,14 @@
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
 # Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 priv_pool4 priv_distill_ft_pool4
-#         priv_ft_wide_pool4 looks (issue 15); report
+#         priv_ft_wide_pool4 ablations_wide looks (issue 15); report
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
 ALL="sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
-ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 looks report"
+ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -95,6 +95,15 @@ priv_ft_wide_pool4() {  # the same from the conservative teacher
     train cuprl-priv pool4 priv_ft_wide_pool4 0 48000 --teacher "$OUT/teacher_wide/seed0" --set teacher.bc_steps=32000
     evaluate "$OUT/priv_ft_wide_pool4/seed0" pool4
     evaluate "$OUT/priv_ft_wide_pool4/seed0" pool4-test
+}
+
+ablations_wide() {  # one seed each: the conservative teacher's student with DrQ's shift, with the curriculum
+    train cuprl pool4 distill_wide_shift_pool4 0 48000 --teacher "$OUT/teacher_wide/seed0" \
+        --set agent.augment=shift --set agent.shift_px=2
+    train cuprl pool4 distill_wide_transition_pool4 0 48000 --teacher "$OUT/teacher_wide/seed0" \
+        --set env.task.transition_fraction=0.25
+    evaluate "$OUT/distill_wide_shift_pool4/seed0" pool4
+    evaluate "$OUT/distill_wide_transition_pool4/seed0" pool4
 }
 
 distill_pool4() {  # cuprl distilled from the teacher (DAgger; RGB + pose at test time), three seeds
