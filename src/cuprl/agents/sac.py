@@ -334,8 +334,12 @@ class Agent:
                 return torch.zeros(batch, 0, device=self.device)
             kind = "ranges"
         key = f"next_{kind}" if next_obs else kind
+        return self._ranges(source, key) if kind == "ranges" else self._tensor(_get(source, key), key)
+
+    def _ranges(self, source: Any, key: str) -> Tensor:
+        """The (B, range_beams) range vector ``key`` (``ranges`` or ``next_ranges``) of ``source``."""
         x = self._tensor(_get(source, key), key)
-        if kind == "ranges" and (x.dim() != 2 or x.shape[1] != self.cfg.range_beams):
+        if x.dim() != 2 or x.shape[1] != self.cfg.range_beams:
             raise ShapeError(
                 f"'{key}' has shape {tuple(x.shape)}; this agent expects (B, {self.cfg.range_beams}) "
                 "(AgentConfig.range_beams, the env's range-sensor beams)"
@@ -448,16 +452,10 @@ class Agent:
         if not self.cfg.privileged_critic:
             return None, None
         scale = 1.0 / self.cfg.range_max_m
-        pair = []
-        for key in ("ranges", "next_ranges"):
-            x = self._tensor(_get(batch, key), key).to(torch.float32)
-            if x.dim() != 2 or x.shape[1] != self.cfg.range_beams:
-                raise ShapeError(
-                    f"'{key}' has shape {tuple(x.shape)}; the privileged critic expects (B, "
-                    f"{self.cfg.range_beams}) (AgentConfig.range_beams)"
-                )
-            pair.append(x * scale)
-        return pair[0], pair[1]
+        ranges, next_ranges = (
+            self._ranges(batch, key).to(torch.float32) * scale for key in ("ranges", "next_ranges")
+        )
+        return ranges, next_ranges
 
     def _bc_loss(self, h: Tensor, pose: Tensor, teacher: PolicyLabels) -> tuple[Tensor, Tensor]:
         """Behaviour cloning: squared error of the actor's tanh(μ) and log σ (on trunk ``h``, with grad)
