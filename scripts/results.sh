@@ -5,18 +5,24 @@
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
 # Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 priv_pool4 priv_distill_ft_pool4
-#         priv_ft_wide_pool4 ablations_wide looks (issue 15); report
+#         priv_ft_wide_pool4 ablations_wide looks teacher_layouts distill_layouts (issue 15); report
+# SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
 ALL="sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
-ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks report"
+ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
+ALL+=" teacher_layouts distill_layouts report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
        --set schedule.checkpoint_every_steps=16000)
+SEEDS=${SEEDS:-0 1 2}
+# Random obstacle layouts around the training world (issue 15): a new one every 200 env steps, one in
+# five of them the world itself.
+LAYOUTS=(--set env.layouts.enabled=true --set env.layouts.steps_per_layout=200)
 EVERY_4K=(--set schedule.eval_every_steps=4000 --set schedule.checkpoint_every_steps=4000)
 
 train() {  # algo world name seed steps [--set ...]
@@ -134,6 +140,14 @@ looks() {  # issue 15 §4: the image runs under random looks and each water pres
                     --checkpoint best --device cpu --threads 1 --out "$dir" "${flag[@]}"
             done
         done
+    done
+}
+
+teacher_layouts() {  # state sac trained on random layouts around pool4, tested on pool4 and pool4-test
+    for seed in $SEEDS; do
+        train sac pool4 teacher_layouts "$seed" 192000 "${EVERY[@]}" "${LAYOUTS[@]}"
+        evaluate "$OUT/teacher_layouts/seed$seed" pool4
+        evaluate "$OUT/teacher_layouts/seed$seed" pool4-test
     done
 }
 

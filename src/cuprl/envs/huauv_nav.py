@@ -29,7 +29,9 @@ Paper eq. 3: +1 on arrival (d_t < 0.4 m), -1 on collision, else 0.1 * (d_{t-1} -
 ## Episode end
 Terminated on collision (closer than 0.62 m to an obstacle or wall, z < -1.1 or z > 4.8), or, in
 scenario episodes, on arrival. In training episodes the goal respawns on arrival. Truncated after
-``max_episode_steps`` (1000). The vector env autoresets on the next step (Gymnasium's NEXT_STEP mode)
+``max_episode_steps`` (1000). With random layouts (``config.layouts``, issue 15) every env's episode is
+also truncated after ``layouts.steps_per_layout`` steps in one layout, and all envs restart in the
+next layout (layout i of the reset seed s: :func:`cuprl.sim.layouts.random_layout`). The vector env autoresets on the next step (Gymnasium's NEXT_STEP mode)
 unless made with ``autoreset=False``; the single env never does (call ``reset``). ``reset`` takes no
 ``options``: a non-empty one is a ConfigError.
 
@@ -68,8 +70,11 @@ from torch import Tensor
 
 from cuprl.envs.spec import ObservationSpec
 from cuprl.errors import ActionError, ConfigError
+from cuprl.sim import task
+from cuprl.sim.layouts import random_layout
 from cuprl.sim.simulator import SimConfig, SimState, Simulator, StepResult
 from cuprl.sim.task import EVENT_NAMES, pose_bounds
+from cuprl.sim.world_checks import VehicleLimits
 
 _SHORTCUTS = (
     "dynamics",
@@ -257,17 +262,25 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         self._depth: Tensor | None = None
         self._needs_reset = torch.zeros(num_envs, dtype=torch.bool, device=self.device)
         self._last: StepResult | None = None
+        self._base_world = self.sim.world
+        self._layout_seed, self._layout_index, self._layout_steps = 0, 0, 0
+        self._layout_due = False  # every episode was truncated for a new layout; the next step starts it
 
     # ------------------------------------------------------------------ tensor path
     def reset_tensor(self, seed: int | None = None) -> tuple[TensorObs, dict[str, Any]]:
         """Reset every env; observations stay on the device. Env i gets seed ``seed + i``."""
         if seed is None and self._state is not None:
+            if self._layout_due:
+                self._next_layout()
             state, res = self.sim.reset(self._state, torch.ones(self.num_envs, dtype=torch.bool))
         else:
             if seed is None:
                 seed = int(np.random.SeedSequence().generate_state(1)[0] >> 1)
             self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(seed)
             seeds = torch.arange(self.num_envs, dtype=torch.int64) + int(seed)
+            if self.sim_config.layouts.enabled:
+                self._layout_seed, self._layout_index = int(seed), -1
+                self._next_layout()
             state, res = self.sim.init_state(seeds)
         self._state = state
         self._needs_reset = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
@@ -280,7 +293,13 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         if self._state is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         actions = torch.as_tensor(actions, dtype=torch.float32, device=self.device)
-        self._state, res = self.sim.step(self._state, actions, self._needs_reset)
+        if self._layout_due and self.autoreset:  # every row restarts, in the next layout
+            self._next_layout()
+            self._state, res = self.sim.reset(self._state, torch.ones(self.num_envs, dtype=torch.bool))
+        else:
+            self._state, res = self.sim.step(self._state, actions, self._needs_reset)
+            if self.sim_config.layouts.enabled:
+                res = self._count_layout_step(res)
         ended = res.terminated | res.truncated
         self._needs_reset = ended if self.autoreset else torch.zeros_like(ended)
         return self._record(res), res.reward, res.terminated, res.truncated, self._info(res)
@@ -303,6 +322,34 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
             )
         self._state = self.sim.reseed(self._state, mask, seeds)
         self._needs_reset = self._needs_reset | mask
+
+    @property
+    def layout_index(self) -> int:
+        """Which layout of the reset seed the envs fly (0 without random layouts)."""
+        return self._layout_index
+
+    def _next_layout(self) -> None:
+        """Swap the simulator's world for the next layout; every row must restart in it."""
+        self._layout_index += 1
+        cfg = self.sim_config
+        limits = VehicleLimits.from_task(cfg.task)
+        world = random_layout(self._base_world, cfg.layouts, self._layout_seed, self._layout_index, limits)
+        self.sim.set_world(world)
+        self._layout_steps, self._layout_due = 0, False
+
+    def _count_layout_step(self, res: StepResult) -> StepResult:
+        """Truncate every running episode when the layout has had its ``steps_per_layout`` steps.
+
+        Rows reset in this very step are marked too: their one-observation episode ends there, and
+        their slot stays an episode start for the replay (no transition crosses the swap).
+        """
+        self._layout_steps += 1
+        if self._layout_steps < self.sim_config.layouts.steps_per_layout:
+            return res
+        self._layout_due = True
+        cut = ~res.terminated
+        event = torch.where(cut & (res.event == task.EVENT_NONE), task.EVENT_TIMEOUT, res.event)
+        return dataclasses.replace(res, truncated=res.truncated | cut, event=event)
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

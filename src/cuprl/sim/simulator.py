@@ -24,6 +24,7 @@ from cuprl.errors import ActionError, ConfigError
 from cuprl.sim import dynamics, rng, task
 from cuprl.sim.camera import Camera, CameraConfig, Frames, encode_depth
 from cuprl.sim.dynamics import BodyState, DynamicsConfig
+from cuprl.sim.layouts import LayoutConfig
 from cuprl.sim.randomization import Appearance, RandomizationConfig, add_camera_noise, sample_appearance
 from cuprl.sim.range_sensor import RangeSensor, RangeSensorConfig
 from cuprl.sim.stereo import StereoConfig, StereoDepth
@@ -59,6 +60,9 @@ class SimConfig:
             ``StepResult.ranges``.
         compile: render under ``torch.compile`` (several times faster in steady state; tens of seconds
             to build per batch size; off for tests and short runs).
+        layouts: random obstacle layouts around ``world`` (:mod:`cuprl.sim.layouts`, issue 15); the
+            vector env swaps them. Off by default; not with ``compile`` (each layout would rebuild the
+            compiled renderer) nor with a fixed ``task.scenario`` (scenarios belong to the base world).
     """
 
     world: str = "pool4"
@@ -73,10 +77,12 @@ class SimConfig:
     camera_enabled: bool = True
     range_sensor: RangeSensorConfig = field(default_factory=RangeSensorConfig)
     compile: bool = False
+    layouts: LayoutConfig = field(default_factory=LayoutConfig)
 
     def __post_init__(self) -> None:
         nested = (
             ("dynamics", DynamicsConfig),
+            ("layouts", LayoutConfig),
             ("camera", CameraConfig),
             ("task", TaskConfig),
             ("randomization", RandomizationConfig),
@@ -104,6 +110,21 @@ class SimConfig:
         if not isinstance(self.max_episode_steps, int) or self.max_episode_steps < 1:
             raise ConfigError(f"max_episode_steps={self.max_episode_steps!r} must be an integer >= 1")
         self.dynamics.substeps(self.ctrl_dt_s)  # raises unless ctrl_dt_s is a whole number of substeps
+        if self.layouts.enabled:
+            self._check_layouts()
+
+    def _check_layouts(self) -> None:
+        if self.compile:
+            raise ConfigError(
+                "SimConfig.layouts.enabled with compile=True: every layout would rebuild the compiled "
+                "renderer (tens of seconds each); turn compile off for training on random layouts"
+            )
+        if self.task.scenario is not None:
+            raise ConfigError(
+                f"SimConfig.layouts.enabled with task.scenario={self.task.scenario!r}: the fixed scenarios "
+                "belong to the base world; evaluate scenarios with layouts off"
+            )
+        self.layouts.check_vehicle(self.task.collision_radius_m)
 
     def _check_camera_off(self) -> None:
         """Options that act on the camera's images conflict with ``camera_enabled=False``."""
@@ -205,32 +226,40 @@ class Simulator:
     def __init__(self, cfg: SimConfig, device: torch.device | str = "cpu", world: World | None = None):
         self.cfg = cfg
         self.device = torch.device(device)
-        self.world = world if world is not None else load_world(cfg.world)
+        self.set_world(world if world is not None else load_world(cfg.world))
+        # Physics stays eager: its 20 unrolled substeps take minutes to compile for a few ms of work.
+        self._physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
+
+    # ------------------------------------------------------------------ public API
+    def set_world(self, world: World) -> None:
+        """Fly ``world`` from now on: its obstacles, materials and scenarios (a new layout, issue 15).
+
+        The camera, stereo pair and range sensor are rebuilt for it. States started in the previous
+        world must restart every row: :meth:`reset` with an all-true mask, which also gives them the new
+        world's materials. Until then :meth:`step` refuses a state whose material count differs.
+        """
+        cfg = self.cfg
         limits = VehicleLimits.from_task(cfg.task)
         if limits != VehicleLimits():  # load_world checked the default task's limits; these differ
-            check_world(self.world, limits)
-        if cfg.task.scenario is not None and cfg.task.scenario not in self.world.scenarios:
+            check_world(world, limits)
+        if cfg.task.scenario is not None and cfg.task.scenario not in world.scenarios:
             raise ConfigError(
-                f"world '{self.world.name}' has no scenario '{cfg.task.scenario}'; "
-                f"it has: {', '.join(sorted(self.world.scenarios)) or 'none'}"
+                f"world '{world.name}' has no scenario '{cfg.task.scenario}'; "
+                f"it has: {', '.join(sorted(world.scenarios)) or 'none'}"
             )
+        self.world = world
         stereo = cfg.depth_source == "stereo"
         # With stereo depth the camera renders RGB only; the depth comes from the stereo pair.
         cam_cfg = dataclasses.replace(cfg.camera, render_depth=False) if stereo else cfg.camera
-        self.camera = Camera.for_world(self.world, cam_cfg, self.device, compile=cfg.compile)
-        self.stereo = (
-            StereoDepth(self.world, cfg.camera, cfg.stereo, self.device, cfg.compile) if stereo else None
-        )
+        self.camera = Camera.for_world(world, cam_cfg, self.device, compile=cfg.compile)
+        self.stereo = StereoDepth(world, cfg.camera, cfg.stereo, self.device, cfg.compile) if stereo else None
         self.geometry = self.camera.geometry
         # The camera object is built even when it is off: it holds the water and materials that the
         # per-episode appearance (kept in the state) is drawn from; building it renders nothing.
         self.range_sensor = (
             RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
         )
-        # Physics stays eager: its 20 unrolled substeps take minutes to compile for a few ms of work.
-        self._physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
 
-    # ------------------------------------------------------------------ public API
     def init_state(self, seeds: Tensor) -> tuple[SimState, StepResult]:
         """Start every env's first episode.
 
@@ -265,6 +294,12 @@ class Simulator:
     def reset(self, state: SimState, mask: Tensor) -> tuple[SimState, StepResult]:
         """Start a new episode in the rows selected by ``mask`` (N,) bool; render all rows."""
         mask = mask.to(device=self.device, dtype=torch.bool)
+        if state.appearance.tint.shape[1] != self.camera.num_materials:  # started in another world
+            if not bool(mask.all()):
+                raise ConfigError(
+                    "Simulator.reset: the state was started in another world (set_world); reset every row"
+                )
+            state = dataclasses.replace(state, appearance=self.camera.fixed_appearance(state.num_envs))
         state = self._reset_rows(state, mask)
         return state, self._observe(state, mask)
 
@@ -283,6 +318,10 @@ class Simulator:
             The next state and the step's outputs.
         """
         n = state.num_envs
+        if state.appearance.tint.shape[1] != self.camera.num_materials:
+            raise ConfigError(
+                "Simulator.step: the state was started in another world (set_world); reset every row first"
+            )
         action = self._check_action(action, n)
         reset_mask = (
             torch.zeros(n, dtype=torch.bool, device=self.device)

@@ -4,7 +4,7 @@ The tree (issue 13), each fact stored once::
 
     algo, seed, device
     env       EnvConfig: world, ctrl_dt_s, max_episode_steps, frame_stack, compile, depth_source,
-              dynamics.*, camera.*, task.*, randomization.*, stereo.*, range_sensor.*
+              dynamics.*, camera.*, task.*, randomization.*, stereo.*, range_sensor.*, layouts.*
     agent     AgentConfig: network sizes, learning rates, temperature, crops, contrastive weight, ...
     replay    ReplayConfig: capacity, alpha, beta0, eps, n_step
     schedule  Schedule: steps, num_envs, update_ratio, warm-up, evaluation, logs, checkpoints
@@ -276,11 +276,14 @@ class RunConfig:
         ``evaluation``, RGB policies get no depth at all (``cuprl``'s depth is a training-time contrastive
         key only), which shows that ``cuprl`` acts from RGB and pose alone (paper §5). Training with a
         privileged critic or a teacher turns the range sensor on (their training-time input); evaluation
-        envs never have it, nor the transition curriculum (``env.task.transition_fraction``).
+        envs never have it, nor the transition curriculum (``env.task.transition_fraction``), nor random
+        layouts (``env.layouts``): they fly the world as it is.
         """
         a, env = self.agent, self.env
         if evaluation and env.task.transition_fraction:  # evaluations draw the plain training episodes
             env = dataclasses.replace(env, task=dataclasses.replace(env.task, transition_fraction=0.0))
+        if evaluation and env.layouts.enabled:
+            env = dataclasses.replace(env, layouts=dataclasses.replace(env.layouts, enabled=False))
         if a.policy_input == "state":
             ranges = dataclasses.replace(env.range_sensor, enabled=a.range_beams > 0)
             return dataclasses.replace(env, camera_enabled=False, range_sensor=ranges)

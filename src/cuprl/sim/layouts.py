@@ -1,0 +1,204 @@
+"""Obstacle layouts drawn at random around a base world: training on many layouts (issue 15).
+
+A policy trained on one layout learns that layout: every state ``sac`` trained on ``pool4`` collides in
+every ``pool4-test`` episode (docs/results.md), and an image student is no better than its teacher.
+:func:`random_layout` draws a new arrangement of vertical pillars and boxes in the base world's arena,
+with its own random materials, so that a run can see a new layout every ``steps_per_layout`` env
+steps (:class:`LayoutConfig`; the vector env swaps them, ``cuprl.envs.huauv_nav``).
+
+The simulator's geometry is static within a layout (it is packed once, :mod:`cuprl.sim.geometry`), so a
+layout is shared by all N envs of a batch and changes for all of them at once, between episodes.
+
+Layout ``i`` of seed ``s`` is a pure function of ``(s, i)`` and the config: the same on every rerun.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cuprl.errors import ConfigError, WorldFileError
+from cuprl.sim.world import TEXTURES, Box, Cylinder, Material, World
+from cuprl.sim.world_checks import VehicleLimits, check_world
+
+Range = tuple[float, float]
+
+_STREAM = 0x1A7  # keeps the layout draws apart from any other NumPy stream seeded with (seed, index)
+_PLACE_TRIES = 200  # position draws per obstacle before a layout gives up on it
+_LAYOUT_TRIES = 20  # whole layouts drawn before the config is declared too crowded
+
+
+@dataclass(frozen=True)
+class LayoutConfig:
+    """Random obstacle layouts in the base world's arena (ours, issue 15; off by default and in the
+    paper presets).
+
+    Every obstacle is vertical and spans the floor to ``top_z_m``, like the pillars of ``pool4``. Boxes
+    turn by a random yaw. Each obstacle gets its own random color, second color, texture and period.
+
+    Attributes:
+        enabled: draw layouts (training envs only; evaluation envs fly the world as it is).
+        steps_per_layout: env steps each env flies in one layout; then every env's episode is
+            truncated and all restart in the next layout (ours: 400, one `cpu`-preset episode limit).
+        base_fraction: share of the layouts that are the base world itself, in [0, 1] (ours: 0.2).
+        obstacles: (fewest, most) obstacles per drawn layout (ours: 3 to 6; pool4 has 4).
+        box_fraction: chance that an obstacle is a box rather than a cylinder, in [0, 1] (ours: 0.3).
+        radius_m: m, range of cylinder radii (ours; pool4's pillars are 0.6).
+        box_half_m: m, range of a box's horizontal half extents (ours).
+        gap_m: m, the least free width between two obstacles and between an obstacle and a wall; it
+            must exceed twice the collision radius, or the vehicle could not pass (ours: 1.4 against the
+            SPEC's 2 x 0.62 m).
+        top_z_m: m, the obstacles' top (pool4's pillars reach 5).
+    """
+
+    enabled: bool = False
+    steps_per_layout: int = 400
+    base_fraction: float = 0.2
+    obstacles: tuple[int, int] = (3, 6)
+    box_fraction: float = 0.3
+    radius_m: Range = (0.4, 0.8)
+    box_half_m: Range = (0.3, 0.7)
+    gap_m: float = 1.4
+    top_z_m: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(f"LayoutConfig.enabled={self.enabled!r} must be true or false")
+        steps = self.steps_per_layout
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise ConfigError(f"LayoutConfig.steps_per_layout={steps!r} must be an integer >= 1")
+        for name in ("base_fraction", "box_fraction"):
+            _check_number(name, getattr(self, name), 0.0, 1.0)
+        _check_number("gap_m", self.gap_m, 0.0, math.inf, open_low=True)
+        _check_number("top_z_m", self.top_z_m, 0.0, math.inf, open_low=True)
+        count = self.obstacles
+        if (
+            isinstance(count, (str, bytes))
+            or not hasattr(count, "__len__")
+            or len(count) != 2
+            or not all(isinstance(c, int) and not isinstance(c, bool) for c in count)
+            or not 1 <= count[0] <= count[1]
+        ):
+            raise ConfigError(
+                f"LayoutConfig.obstacles={count!r} must be a (fewest, most) pair of integers, 1 <= fewest "
+                "<= most"
+            )
+        object.__setattr__(self, "obstacles", (int(count[0]), int(count[1])))
+        for name in ("radius_m", "box_half_m"):
+            value = getattr(self, name)
+            ok = not isinstance(value, (str, bytes)) and hasattr(value, "__len__") and len(value) == 2
+            ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            if not ok or not 0 < value[0] <= value[1] < math.inf:
+                raise ConfigError(
+                    f"LayoutConfig.{name}={value!r} must be a (low, high) pair of lengths, 0 < low <= high"
+                )
+            object.__setattr__(self, name, (float(value[0]), float(value[1])))
+
+    def check_vehicle(self, collision_radius_m: float) -> None:
+        """Refuse gaps the vehicle cannot pass: ``gap_m`` must exceed twice the collision radius."""
+        if self.enabled and not self.gap_m > 2.0 * collision_radius_m:
+            raise ConfigError(
+                f"layouts.gap_m={self.gap_m} m is not wider than twice the collision radius "
+                f"(2 x {collision_radius_m} m): the vehicle could not pass between two obstacles; set "
+                f"env.layouts.gap_m above {2.0 * collision_radius_m:g}"
+            )
+
+
+def _check_number(name: str, value, lo: float, hi: float, open_low: bool = False) -> None:
+    bad = isinstance(value, bool) or not isinstance(value, (int, float))
+    if bad or not ((lo < value) if open_low else (lo <= value)) or not value <= hi:
+        bounds = f"> {lo:g}" if hi == math.inf else f"in [{lo:g}, {hi:g}]"
+        raise ConfigError(f"LayoutConfig.{name}={value!r} must be a number {bounds}")
+
+
+def random_layout(
+    base: World, cfg: LayoutConfig, seed: int, index: int, limits: VehicleLimits | None = None
+) -> World:
+    """Layout ``index`` of ``seed``: ``base`` itself (with chance ``cfg.base_fraction``) or a new one.
+
+    A drawn layout keeps the base world's arena, wall and floor, and has no scenarios (training episodes
+    draw their starts and goals; the fixed scenarios belong to the base world). It passes
+    :func:`~cuprl.sim.world_checks.check_world` for ``limits``.
+
+    Raises:
+        ConfigError: when ``_LAYOUT_TRIES`` draws in a row fail the world checks (the arena is too
+            crowded for the obstacles and gaps asked for).
+    """
+    gen = np.random.default_rng([_STREAM, int(seed) % 2**63, int(index)])
+    if gen.random() < cfg.base_fraction:
+        return base
+    last_error = None
+    for attempt in range(_LAYOUT_TRIES):
+        world = _draw(base, cfg, gen, f"{base.name}~layout{index}")
+        try:
+            check_world(world, limits)
+        except WorldFileError as exc:  # too little free volume: draw again
+            last_error = exc
+            continue
+        return world
+    raise ConfigError(
+        f"env.layouts: {_LAYOUT_TRIES} layouts in a row failed the world checks (last: {last_error}); "
+        "ask for fewer obstacles (env.layouts.obstacles), smaller ones, or a narrower env.layouts.gap_m"
+    )
+
+
+def _draw(base: World, cfg: LayoutConfig, gen: np.random.Generator, name: str) -> World:
+    """One arrangement: obstacles placed one by one where they keep ``gap_m`` from the walls and from
+    each other (each box by its circumscribed circle), and a material of its own for each."""
+    arena = base.arena
+    hw = arena.half_width_m
+    center_z = 0.5 * (arena.floor_z_m + cfg.top_z_m)
+    half_z = 0.5 * (cfg.top_z_m - arena.floor_z_m)
+    wanted = int(gen.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
+    placed: list[tuple[float, float, float]] = []  # (x, y, footprint radius)
+    obstacles, materials = [], {}
+    for _ in range(wanted * _PLACE_TRIES):
+        if len(obstacles) == wanted:
+            break
+        is_box = gen.random() < cfg.box_fraction
+        if is_box:
+            hx, hy = (float(v) for v in gen.uniform(*cfg.box_half_m, size=2))
+            yaw = float(gen.uniform(0.0, math.pi / 2))
+            footprint = math.hypot(hx, hy)
+        else:
+            radius = float(gen.uniform(*cfg.radius_m))
+            footprint = radius
+        reach = hw - cfg.gap_m - footprint
+        if reach <= 0.0:
+            continue
+        x, y = (float(v) for v in gen.uniform(-reach, reach, size=2))
+        if any(math.hypot(x - px, y - py) - footprint - pr < cfg.gap_m for px, py, pr in placed):
+            continue
+        placed.append((x, y, footprint))
+        material = f"layout{len(obstacles)}"
+        materials[material] = _material(material, gen)
+        center = (x, y, center_z)
+        if is_box:
+            obstacles.append(Box(center, (hx, hy, half_z), (0.0, 0.0, yaw), material))
+        else:
+            obstacles.append(Cylinder(center, radius, half_z, (0.0, 0.0, 0.0), material))
+    kept = {k: m for k, m in base.materials.items() if not k.startswith("layout")}
+    return dataclasses.replace(
+        base,
+        name=name,
+        description=f"a random layout of {len(obstacles)} obstacles in {base.name}'s arena",
+        source="cuprl.sim.layouts.random_layout",
+        obstacles=tuple(obstacles),
+        materials={**kept, **materials},
+        scenarios={},
+    )
+
+
+def _material(name: str, gen: np.random.Generator) -> Material:
+    """A random look: a linear-RGB color, a darker or lighter second one, a texture and its period."""
+    color = tuple(float(c) for c in gen.uniform(0.1, 0.9, size=3))
+    factor = float(gen.uniform(0.35, 1.6))
+    color2 = tuple(min(1.0, c * factor) for c in color)
+    texture = TEXTURES[int(gen.integers(len(TEXTURES)))]
+    return Material(name, color, texture, color2, float(gen.uniform(0.2, 0.8)))  # type: ignore[arg-type]
+
+
+__all__ = ["LayoutConfig", "random_layout"]
