@@ -31,8 +31,9 @@ Terminated on collision (closer than 0.62 m to an obstacle or wall, z < -1.1 or 
 scenario episodes, on arrival. In training episodes the goal respawns on arrival. Truncated after
 ``max_episode_steps`` (1000). With random layouts (``config.layouts``, issue 15) every env's episode is
 also truncated after ``layouts.steps_per_layout`` steps in one layout, and all envs restart in the
-next layout (layout i of the reset seed s: :func:`cuprl.sim.layouts.random_layout`). The vector env autoresets on the next step (Gymnasium's NEXT_STEP mode)
-unless made with ``autoreset=False``; the single env never does (call ``reset``). ``reset`` takes no
+next layout (layout i of the reset seed s: :func:`cuprl.sim.layouts.random_layout`). The vector env
+autoresets on the next step (Gymnasium's NEXT_STEP mode) unless made with ``autoreset=False``; the
+single env never does (call ``reset``, which also moves to the next layout). ``reset`` takes no
 ``options``: a non-empty one is a ConfigError.
 
 ## Info

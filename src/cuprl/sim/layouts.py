@@ -131,7 +131,7 @@ def random_layout(
     if gen.random() < cfg.base_fraction:
         return base
     last_error = None
-    for attempt in range(_LAYOUT_TRIES):
+    for _ in range(_LAYOUT_TRIES):
         world = _draw(base, cfg, gen, f"{base.name}~layout{index}")
         try:
             check_world(world, limits)

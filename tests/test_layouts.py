@@ -1,0 +1,235 @@
+"""Random obstacle layouts (issue 15): what a layout may hold, and how the vector env swaps them.
+
+The gap checks use the exact signed distance of :mod:`cuprl.sim.geometry` as the oracle, not the
+footprint circles the sampler places obstacles by.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import cuprl  # noqa: F401  (registers cuprl/HUAUVNav-v0)
+from cuprl.envs.config import EnvConfig
+from cuprl.errors import ConfigError
+from cuprl.sim.camera import CameraConfig
+from cuprl.sim.geometry import SceneGeometry
+from cuprl.sim.layouts import LayoutConfig, random_layout
+from cuprl.sim.simulator import SimConfig, Simulator
+from cuprl.sim.task import TaskConfig
+from cuprl.sim.world import Box, Cylinder, load_world
+from cuprl.sim.world_checks import check_world
+
+POOL4 = load_world("pool4")
+ON = LayoutConfig(enabled=True, base_fraction=0.0)
+
+
+def drawn(seed: int, index: int, cfg: LayoutConfig = ON):
+    return random_layout(POOL4, cfg, seed, index)
+
+
+def outline(ob, points: int = 64) -> np.ndarray:
+    """(points, 3) points on an obstacle's side at the height of its centre."""
+    a = np.linspace(0.0, 2.0 * math.pi, points, endpoint=False)
+    cx, cy, cz = ob.center
+    if isinstance(ob, Cylinder):
+        xy = np.stack([cx + ob.radius * np.cos(a), cy + ob.radius * np.sin(a)], 1)
+    else:  # a box turned by its yaw: points along its four sides
+        hx, hy, _ = ob.half_extents
+        t = np.linspace(-1.0, 1.0, points // 4)
+        local = np.concatenate(
+            [np.stack([np.full_like(t, s * hx), t * hy], 1) for s in (-1, 1)]
+            + [np.stack([t * hx, np.full_like(t, s * hy)], 1) for s in (-1, 1)]
+        )
+        c, s = math.cos(ob.rpy[2]), math.sin(ob.rpy[2])
+        xy = local @ np.array([[c, s], [-s, c]]) + (cx, cy)
+    return np.concatenate([xy, np.full((len(xy), 1), cz)], 1)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**40), index=st.integers(0, 10_000))
+def test_drawn_obstacles_keep_the_gap_from_each_other_and_the_walls(seed, index):
+    world = drawn(seed, index)
+    lo, hi = ON.obstacles
+    assert lo <= len(world.obstacles) <= hi
+    geometry = SceneGeometry.from_world(world)
+    for k, ob in enumerate(world.obstacles):
+        points = torch.tensor(outline(ob), dtype=torch.float32)
+        assert float(geometry.wall_sdf(points).min()) >= ON.gap_m - 1e-4
+        others = dataclasses.replace(world, obstacles=world.obstacles[:k] + world.obstacles[k + 1 :])
+        free = SceneGeometry.from_world(others).obstacle_sdf(points)
+        assert float(free.min()) >= ON.gap_m - 1e-4
+        # Floor to top, vertical (boxes turn about z only).
+        assert ob.rpy[:2] == (0.0, 0.0)
+        z_lo, z_hi = geometry.primitives[k].z_range
+        assert z_lo == pytest.approx(POOL4.arena.floor_z_m) and z_hi == pytest.approx(ON.top_z_m)
+
+
+def test_a_layout_is_a_pure_function_of_seed_and_index():
+    assert drawn(7, 3) == drawn(7, 3)
+    worlds = [drawn(7, i) for i in range(6)] + [drawn(8, 3)]
+    assert len({w.obstacles for w in worlds}) == len(worlds)
+
+
+def test_every_drawn_layout_passes_the_world_checks_and_keeps_the_arena():
+    for i in range(30):
+        world = drawn(1, i)
+        check_world(world)
+        assert world.arena == POOL4.arena and world.scenarios == {}
+        assert {"wall", "floor"} <= set(world.materials)
+        kinds = {type(ob) for ob in world.obstacles}
+        assert kinds <= {Box, Cylinder}
+        # Each obstacle has a material of its own.
+        assert len({ob.material for ob in world.obstacles}) == len(world.obstacles)
+
+
+def test_base_fraction_selects_the_base_world():
+    always = LayoutConfig(enabled=True, base_fraction=1.0)
+    assert all(random_layout(POOL4, always, 0, i) is POOL4 for i in range(10))
+    assert all(drawn(0, i) is not POOL4 for i in range(10))
+    some = LayoutConfig(enabled=True, base_fraction=0.5)
+    share = np.mean([random_layout(POOL4, some, 0, i) is POOL4 for i in range(400)])
+    assert 0.4 < share < 0.6
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("steps_per_layout", 0),
+        ("base_fraction", 1.5),
+        ("obstacles", (0, 3)),
+        ("obstacles", (5, 2)),
+        ("radius_m", (0.0, 1.0)),
+        ("gap_m", 0.0),
+    ],
+)
+def test_bad_layout_settings_are_refused(field, value):
+    with pytest.raises(ConfigError, match=field):
+        LayoutConfig(**{field: value})
+
+
+def test_layouts_refuse_compile_a_scenario_and_a_gap_the_vehicle_cannot_pass():
+    with pytest.raises(ConfigError, match="compile"):
+        SimConfig(layouts=ON, compile=True)
+    with pytest.raises(ConfigError, match="scenario"):
+        SimConfig(layouts=ON, task=TaskConfig(scenario="air-water"))
+    with pytest.raises(ConfigError, match="gap_m"):
+        SimConfig(layouts=ON, task=TaskConfig(collision_radius_m=0.8))
+    SimConfig(layouts=dataclasses.replace(ON, gap_m=1.7), task=TaskConfig(collision_radius_m=0.8))
+
+
+def test_a_state_from_another_world_must_restart_every_row():
+    sim = Simulator(SimConfig(camera=CameraConfig(width_px=8, height_px=8)))
+    state, _ = sim.init_state(torch.arange(3))
+    world = next(w for w in (drawn(0, i) for i in range(20)) if len(w.obstacles) != len(POOL4.obstacles))
+    sim.set_world(world)
+    with pytest.raises(ConfigError, match="another world"):
+        sim.step(state, torch.zeros(3, 3))
+    with pytest.raises(ConfigError, match="reset every row"):
+        sim.reset(state, torch.tensor([True, False, True]))
+    state, res = sim.reset(state, torch.ones(3, dtype=torch.bool))
+    assert state.appearance.tint.shape[1] == sim.camera.num_materials
+    assert float(sim.geometry.sdf(state.body.pos).min()) >= sim.cfg.task.clearance_m
+    sim.step(state, torch.zeros(3, 3))
+
+
+def layout_env(num_envs: int = 3, steps: int = 5, **layout):
+    cfg = EnvConfig(
+        camera=CameraConfig(width_px=8, height_px=8),
+        layouts=LayoutConfig(enabled=True, steps_per_layout=steps, **layout),
+        max_episode_steps=1000,
+    )
+    return gymnasium.make_vec(
+        "cuprl/HUAUVNav-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", config=cfg
+    )
+
+
+def test_the_vector_env_truncates_every_episode_and_restarts_all_in_the_next_layout():
+    env = layout_env(steps=5, base_fraction=0.0)
+    env.reset_tensor(seed=11)
+    assert env.layout_index == 0 and env.sim.world == random_layout(POOL4, env.sim_config.layouts, 11, 0)
+    hold = torch.tensor([[0.0, 0.0, 0.0]]).repeat(3, 1)  # hover: nothing ends by itself in 5 steps
+    for _ in range(4):
+        _, _, terminated, truncated, _ = env.step_tensor(hold)
+        assert not bool((terminated | truncated).any())
+    _, _, terminated, truncated, info = env.step_tensor(hold)
+    assert bool(truncated.all()) and not bool(terminated.any())
+    assert list(info["event"]) == ["timeout"] * 3
+    obs, reward, terminated, truncated, _ = env.step_tensor(hold)  # every row restarts, in layout 1
+    assert env.layout_index == 1
+    assert env.sim.world == random_layout(POOL4, env.sim_config.layouts, 11, 1)
+    assert bool(env._last.reset.all())
+    assert not bool((terminated | truncated).any()) and float(reward.abs().max()) == 0.0
+    # The restarted rows stand clear of the new layout's obstacles.
+    state = env._state
+    assert float(env.sim.geometry.sdf(state.body.pos).min()) >= env.sim_config.task.clearance_m
+
+
+def test_layout_runs_repeat_exactly_under_one_seed():
+    def rollout():
+        env = layout_env(steps=4)
+        obs, _ = env.reset_tensor(seed=5)
+        gen = torch.Generator().manual_seed(0)
+        frames = [obs.rgb.clone()]
+        for _ in range(15):  # 4 steps per layout, and the restart step: layouts 0 .. 3
+            obs, *_ = env.step_tensor(torch.rand(3, 3, generator=gen) * 2 - 1)
+            frames.append(obs.rgb.clone())
+        return torch.stack(frames), env.layout_index
+
+    (a, ia), (b, ib) = rollout(), rollout()
+    assert ia == ib == 3 and torch.equal(a, b)
+
+
+def test_the_single_env_moves_to_the_next_layout_on_reset():
+    env = gymnasium.make(
+        "cuprl/HUAUVNav-v0",
+        config=EnvConfig(
+            camera=CameraConfig(width_px=8, height_px=8),
+            layouts=LayoutConfig(enabled=True, steps_per_layout=3, base_fraction=0.0),
+        ),
+    )
+    env.reset(seed=2)
+    vec = env.unwrapped._vec
+    first = vec.sim.world
+    for _ in range(2):
+        assert not env.step(np.zeros(3, dtype=np.float32))[3]
+    assert env.step(np.zeros(3, dtype=np.float32))[3]  # truncated
+    env.reset()
+    assert vec.layout_index == 1 and vec.sim.world != first
+    env.reset(seed=2)  # a seed starts its layout sequence over
+    assert vec.layout_index == 0 and vec.sim.world == first
+
+
+def test_evaluation_envs_fly_the_world_as_it_is():
+    from cuprl.train import make_config
+
+    cfg = make_config("tiny", ["env.layouts.enabled=true"], algo="sac", world="pool4", steps=800)
+    assert cfg.env_config().layouts.enabled
+    assert not cfg.env_config(evaluation=True).layouts.enabled
+
+
+def test_a_short_training_run_on_layouts_records_them(tmp_path):
+    import json
+
+    from cuprl.train import make_config, train
+
+    cfg = make_config(
+        "tiny",
+        ["env.layouts.enabled=true", "env.layouts.steps_per_layout=40", "schedule.eval_every_steps=200"],
+        algo="sac",
+        world="pool4",
+        steps=400,
+        seed=0,
+        device="cpu",
+    )
+    train(cfg, tmp_path / "run", progress=False)
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert saved["env"]["layouts"]["enabled"] is True
+    assert saved["env"]["layouts"]["steps_per_layout"] == 40
