@@ -274,3 +274,22 @@ def test_distilled_runs_are_kept_apart_from_the_plain_algorithm(tmp_path):
     assert len(pool_evals(load_runs([plain, distilled]))) == 2
     text = build_report([plain, distilled], tmp_path / "out").read_text()
     assert "| CUPRL | RGB | 1 |" in text and "| CUPRL (distilled) | RGB | 1 |" in text
+
+
+def test_runs_on_random_layouts_are_kept_apart_and_read_from_the_config_tree(tmp_path):
+    plain = write_run(tmp_path, "plain", "cuprl", 0, world="empty", evals=[("empty", "air-water")])
+    both = write_run(tmp_path, "both", "cuprl", 0, world="empty", evals=[("empty", "air-water")])
+    tree = {
+        "format": 2,
+        "algo": "cuprl",
+        "seed": 0,
+        "env": {"world": "empty", "camera": {"width_px": 32}, "layouts": {"enabled": True}},
+        "schedule": {"steps": 2000},
+        "agent": {},
+        "teacher": {"run": "/runs/sac"},
+    }
+    (both / "config.json").write_text(json.dumps(tree))
+    runs = load_runs([plain, both])
+    assert [r.algo for r in runs] == ["cuprl", "cuprl (distilled) (layouts)"]
+    text = build_report([plain, both], tmp_path / "out").read_text()
+    assert "| CUPRL (distilled) (layouts) | RGB | 1 |" in text

@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from cuprl.report.runs import (
+    DISTILLED,
+    LAYOUTS,
     SCENARIOS,
     Pooled,
     Run,
@@ -68,11 +70,13 @@ def _save(fig, path: Path) -> Path:
 
 def _color(algo: str) -> str:
     """The algorithm's colour: one per registered algorithm; a distilled run's is four places on from its
-    algorithm's (so CUPRL and CUPRL (distilled) differ); others by a hash of the name."""
+    algorithm's, a run on random layouts two more (so CUPRL, CUPRL (distilled) and CUPRL (distilled)
+    (layouts) differ); others by a hash of the name."""
     base = base_algo(algo)
     if base not in ALGO_ORDER:  # a stable index (str hash() is salted per process)
         return _COLORS[sum(algo.encode()) % len(_COLORS)]
-    return _COLORS[(ALGO_ORDER.index(base) + 4 * (base != algo)) % len(_COLORS)]
+    offset = 4 * (DISTILLED in algo) + 2 * (LAYOUTS in algo)
+    return _COLORS[(ALGO_ORDER.index(base) + offset) % len(_COLORS)]
 
 
 # ---------------------------------------------------------------------- Fig. 5

@@ -96,10 +96,12 @@ class Run:
 
     @property
     def algo(self) -> str:
-        """The algorithm, with :data:`DISTILLED` appended for a run distilled from a teacher (issue 15), so
-        the report keeps it apart from the plain algorithm's runs."""
+        """The algorithm, with :data:`DISTILLED` appended for a run distilled from a teacher and
+        :data:`LAYOUTS` for one trained on random layouts (issue 15), so the report keeps such runs apart
+        from the plain algorithm's."""
         algo = str(self.config["algo"])
-        return algo + DISTILLED if self.config.get("teacher") else algo
+        algo += DISTILLED if self.config.get("teacher") else ""
+        return algo + (LAYOUTS if self.config.get("layouts") else "")
 
     @property
     def train_world(self) -> str:
@@ -132,9 +134,13 @@ DISTILLED = " (distilled)"
 """Appended to the algorithm of a run trained with ``--teacher`` (:attr:`Run.algo`)."""
 
 
+LAYOUTS = " (layouts)"
+"""Appended to the algorithm of a run trained on random layouts, ``env.layouts`` (:attr:`Run.algo`)."""
+
+
 def base_algo(algo: str) -> str:
     """The registered algorithm of a report label (:attr:`Run.algo`)."""
-    return algo.removesuffix(DISTILLED)
+    return algo.removesuffix(LAYOUTS).removesuffix(DISTILLED)
 
 
 def world_label(world: str) -> str:
@@ -208,6 +214,7 @@ def _flat_view(tree: dict[str, Any]) -> dict[str, Any]:
         "agent": tree.get("agent"),
         "resumes": tree.get("resumes", []),
         "teacher": get("teacher", "run"),
+        "layouts": bool(get("env", "layouts", "enabled")),
     }
 
 
