@@ -233,3 +233,12 @@ def test_a_short_training_run_on_layouts_records_them(tmp_path):
     saved = json.loads((tmp_path / "run" / "config.json").read_text())
     assert saved["env"]["layouts"]["enabled"] is True
     assert saved["env"]["layouts"]["steps_per_layout"] == 40
+
+
+def test_no_drawn_material_is_red_like_the_goal_marker():
+    for i in range(200):
+        world = drawn(3, i)
+        for ob in world.obstacles:
+            material = world.materials[ob.material]
+            for color in (material.color, material.secondary_color):
+                assert color[0] - max(color[1], color[2]) <= 0.25

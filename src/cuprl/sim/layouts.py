@@ -192,11 +192,21 @@ def _draw(base: World, cfg: LayoutConfig, gen: np.random.Generator, name: str) -
     )
 
 
+_RED_MARGIN = 0.25  # colors whose red exceeds their green and blue by more than this are drawn again
+
+
 def _material(name: str, gen: np.random.Generator) -> Material:
-    """A random look: a linear-RGB color, a darker or lighter second one, a texture and its period."""
-    color = tuple(float(c) for c in gen.uniform(0.1, 0.9, size=3))
-    factor = float(gen.uniform(0.35, 1.6))
-    color2 = tuple(min(1.0, c * factor) for c in color)
+    """A random look: a linear-RGB color, a darker or lighter second one, a texture and its period.
+
+    No color is markedly red, so the red goal marker stays the only red thing in view (as in the
+    shipped worlds).
+    """
+    while True:
+        color = tuple(float(c) for c in gen.uniform(0.1, 0.9, size=3))
+        factor = float(gen.uniform(0.35, 1.6))
+        color2 = tuple(min(1.0, c * factor) for c in color)
+        if all(c[0] - max(c[1], c[2]) <= _RED_MARGIN for c in (color, color2)):
+            break
     texture = TEXTURES[int(gen.integers(len(TEXTURES)))]
     return Material(name, color, texture, color2, float(gen.uniform(0.2, 0.8)))  # type: ignore[arg-type]
 
