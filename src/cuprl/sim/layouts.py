@@ -127,12 +127,13 @@ def random_layout(
         ConfigError: when ``_LAYOUT_TRIES`` draws in a row fail the world checks (the arena is too
             crowded for the obstacles and gaps asked for).
     """
-    gen = np.random.default_rng([_STREAM, int(seed) % 2**63, int(index)])
+    # Two streams: where the obstacles stand, and how they look; changing the looks moves nothing.
+    gen, looks = (np.random.default_rng([_STREAM, int(seed) % 2**63, int(index), k]) for k in (0, 1))
     if gen.random() < cfg.base_fraction:
         return base
     last_error = None
     for _ in range(_LAYOUT_TRIES):
-        world = _draw(base, cfg, gen, f"{base.name}~layout{index}")
+        world = _draw(base, cfg, gen, looks, f"{base.name}~layout{index}")
         try:
             check_world(world, limits)
         except WorldFileError as exc:  # too little free volume: draw again
@@ -145,7 +146,9 @@ def random_layout(
     )
 
 
-def _draw(base: World, cfg: LayoutConfig, gen: np.random.Generator, name: str) -> World:
+def _draw(
+    base: World, cfg: LayoutConfig, gen: np.random.Generator, looks: np.random.Generator, name: str
+) -> World:
     """One arrangement: obstacles placed one by one where they keep ``gap_m`` from the walls and from
     each other (each box by its circumscribed circle), and a material of its own for each."""
     arena = base.arena
@@ -174,7 +177,7 @@ def _draw(base: World, cfg: LayoutConfig, gen: np.random.Generator, name: str) -
             continue
         placed.append((x, y, footprint))
         material = f"layout{len(obstacles)}"
-        materials[material] = _material(material, gen)
+        materials[material] = _material(material, looks)
         center = (x, y, center_z)
         if is_box:
             obstacles.append(Box(center, (hx, hy, half_z), (0.0, 0.0, yaw), material))
