@@ -5,7 +5,7 @@
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
 # Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 priv_pool4 priv_distill_ft_pool4
-#         priv_ft_wide_pool4 ablations_wide looks teacher_layouts teacher_layouts_wide distill_layouts
+#         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts distill_layouts
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core.
 set -euo pipefail
@@ -15,7 +15,7 @@ OUT=${1:-out/results}
 shift || true
 ALL="sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
-ALL+=" teacher_layouts teacher_layouts_wide distill_layouts report"
+ALL+=" teacher_layouts_try1 teacher_layouts distill_layouts report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -144,26 +144,28 @@ looks() {  # issue 15 §4: the image runs under random looks and each water pres
     done
 }
 
-teacher_layouts() {  # state sac trained on random layouts around pool4, tested on pool4 and pool4-test
+teacher_layouts_try1() {  # the first try (3-6 obstacles, 1.4 m gaps, 192 000 steps): SPEC-radius and 0.8 m teachers
+    local try1=(--set "env.layouts.obstacles=[3,6]" --set env.layouts.gap_m=1.4)
+    train sac pool4 teacher_layouts_try1 0 192000 "${EVERY[@]}" "${LAYOUTS[@]}" "${try1[@]}"
+    train sac pool4 teacher_layouts_wide_try1 0 192000 "${EVERY[@]}" "${LAYOUTS[@]}" "${try1[@]}" \
+        --set env.task.collision_radius_m=0.8 --set env.layouts.gap_m=1.7
+    for run in "$OUT"/teacher_layouts_try1/seed0 "$OUT"/teacher_layouts_wide_try1/seed0; do
+        evaluate "$run" pool4
+        evaluate "$run" pool4-test
+    done
+}
+
+teacher_layouts() {  # state sac on random layouts around pool4 (4-7 obstacles, 1.3 m gaps), 320 000 steps
     for seed in $SEEDS; do
-        train sac pool4 teacher_layouts "$seed" 192000 "${EVERY[@]}" "${LAYOUTS[@]}"
+        train sac pool4 teacher_layouts "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}"
         evaluate "$OUT/teacher_layouts/seed$seed" pool4
         evaluate "$OUT/teacher_layouts/seed$seed" pool4-test
     done
 }
 
-teacher_layouts_wide() {  # the conservative teacher (0.8 m collision radius) on random layouts around pool4
+distill_layouts() {  # cuprl distilled on random layouts from the layout teacher's seed 0
     for seed in $SEEDS; do
-        train sac pool4 teacher_layouts_wide "$seed" 192000 "${EVERY[@]}" "${LAYOUTS[@]}" \
-            --set env.task.collision_radius_m=0.8 --set env.layouts.gap_m=1.7
-        evaluate "$OUT/teacher_layouts_wide/seed$seed" pool4
-        evaluate "$OUT/teacher_layouts_wide/seed$seed" pool4-test
-    done
-}
-
-distill_layouts() {  # cuprl distilled on random layouts from the conservative layout teacher (seed 0)
-    for seed in $SEEDS; do
-        train cuprl pool4 distill_layouts "$seed" 48000 --teacher "$(realpath "$OUT")/teacher_layouts_wide/seed0" \
+        train cuprl pool4 distill_layouts "$seed" 48000 --teacher "$(realpath "$OUT")/teacher_layouts/seed0" \
             "${LAYOUTS[@]}"
         evaluate "$OUT/distill_layouts/seed$seed" pool4
         evaluate "$OUT/distill_layouts/seed$seed" pool4-test

@@ -44,24 +44,26 @@ class LayoutConfig:
         steps_per_layout: env steps each env flies in one layout; then every env's episode is
             truncated and all restart in the next layout (ours: 400, one `cpu`-preset episode limit).
         base_fraction: share of the layouts that are the base world itself, in [0, 1] (ours: 0.2).
-        obstacles: (fewest, most) obstacles per drawn layout (ours: 3 to 6; pool4 has 4).
+        obstacles: (fewest, most) obstacles per drawn layout (ours: 4 to 7; pool4 has 4, pool4-test 5).
         box_fraction: chance that an obstacle is a box rather than a cylinder, in [0, 1] (ours: 0.3).
         radius_m: m, range of cylinder radii (ours; pool4's pillars are 0.6).
         box_half_m: m, range of a box's horizontal half extents (ours).
         gap_m: m, the least free width between two obstacles and between an obstacle and a wall; it
-            must exceed twice the collision radius, or the vehicle could not pass (ours: 1.4 against the
-            SPEC's 2 x 0.62 m).
+            must exceed twice the collision radius, or the vehicle could not pass (ours: 1.3 against the
+            SPEC's 2 x 0.62 m, so that narrow gaps, which need precise flying, are common: a first try
+            with 1.4 m and 3 to 6 obstacles gave teachers that collided in pool4-test's 1.5 m gaps,
+            docs/results.md).
         top_z_m: m, the obstacles' top (pool4's pillars reach 5).
     """
 
     enabled: bool = False
     steps_per_layout: int = 400
     base_fraction: float = 0.2
-    obstacles: tuple[int, int] = (3, 6)
+    obstacles: tuple[int, int] = (4, 7)
     box_fraction: float = 0.3
     radius_m: Range = (0.4, 0.8)
     box_half_m: Range = (0.3, 0.7)
-    gap_m: float = 1.4
+    gap_m: float = 1.3
     top_z_m: float = 5.0
 
     def __post_init__(self) -> None:
