@@ -242,3 +242,10 @@ def test_no_drawn_material_is_red_like_the_goal_marker():
             material = world.materials[ob.material]
             for color in (material.color, material.secondary_color):
                 assert color[0] - max(color[1], color[2]) <= 0.25
+
+
+def test_a_layout_config_the_arena_cannot_hold_fails_when_the_env_is_made():
+    with pytest.raises(ConfigError, match="obstacles fitted"):
+        layout_env(obstacles=(12, 14))
+    with pytest.raises(ConfigError, match="obstacles fitted"):
+        random_layout(POOL4, dataclasses.replace(ON, obstacles=(12, 14)), 0, 0)

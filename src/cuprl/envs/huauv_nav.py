@@ -264,6 +264,9 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         self._needs_reset = torch.zeros(num_envs, dtype=torch.bool, device=self.device)
         self._last: StepResult | None = None
         self._base_world = self.sim.world
+        if self.sim_config.layouts.enabled:  # a layout that cannot be drawn fails here, not hours into a run
+            probe = dataclasses.replace(self.sim_config.layouts, base_fraction=0.0)
+            random_layout(self._base_world, probe, 0, 0, VehicleLimits.from_task(self.sim_config.task))
         self._layout_seed, self._layout_index, self._layout_steps = 0, 0, 0
         self._layout_due = False  # every episode was truncated for a new layout; the next step starts it
 

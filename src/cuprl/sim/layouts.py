@@ -126,8 +126,8 @@ def random_layout(
     :func:`~cuprl.sim.world_checks.check_world` for ``limits``.
 
     Raises:
-        ConfigError: when ``_LAYOUT_TRIES`` draws in a row fail the world checks (the arena is too
-            crowded for the obstacles and gaps asked for).
+        ConfigError: when ``_LAYOUT_TRIES`` draws in a row fail the world checks or fit fewer than
+            ``cfg.obstacles[0]`` obstacles (the arena is too crowded for the obstacles and gaps asked for).
     """
     # Two streams: where the obstacles stand, and how they look; changing the looks moves nothing.
     gen, looks = (np.random.default_rng([_STREAM, int(seed) % 2**63, int(index), k]) for k in (0, 1))
@@ -136,6 +136,9 @@ def random_layout(
     last_error = None
     for _ in range(_LAYOUT_TRIES):
         world = _draw(base, cfg, gen, looks, f"{base.name}~layout{index}")
+        if len(world.obstacles) < cfg.obstacles[0]:  # the arena filled up before the fewest fitted
+            last_error = f"only {len(world.obstacles)} of at least {cfg.obstacles[0]} obstacles fitted"
+            continue
         try:
             check_world(world, limits)
         except WorldFileError as exc:  # too little free volume: draw again
