@@ -5,7 +5,8 @@
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
 # Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 priv_pool4 priv_distill_ft_pool4
-#         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts distill_layouts
+#         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
+#         distill_layouts
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core.
 set -euo pipefail
@@ -15,7 +16,7 @@ OUT=${1:-out/results}
 shift || true
 ALL="sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
-ALL+=" teacher_layouts_try1 teacher_layouts distill_layouts report"
+ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -160,6 +161,15 @@ teacher_layouts() {  # state sac on random layouts around pool4 (4-7 obstacles, 
         train sac pool4 teacher_layouts "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}"
         evaluate "$OUT/teacher_layouts/seed$seed" pool4
         evaluate "$OUT/teacher_layouts/seed$seed" pool4-test
+    done
+}
+
+teacher_layouts_dense() {  # the same on denser layouts: 6-9 obstacles
+    for seed in $SEEDS; do
+        train sac pool4 teacher_layouts_dense "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}" \
+            --set "env.layouts.obstacles=[6,9]"
+        evaluate "$OUT/teacher_layouts_dense/seed$seed" pool4
+        evaluate "$OUT/teacher_layouts_dense/seed$seed" pool4-test
     done
 }
 
