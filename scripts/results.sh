@@ -173,10 +173,10 @@ teacher_layouts_dense() {  # the same on denser layouts: 6-9 obstacles
     done
 }
 
-distill_layouts() {  # cuprl distilled on random layouts from the layout teacher's seed 0
+distill_layouts() {  # cuprl distilled on the dense random layouts from the dense layout teacher's seed 0
     for seed in $SEEDS; do
-        train cuprl pool4 distill_layouts "$seed" 48000 --teacher "$(realpath "$OUT")/teacher_layouts/seed0" \
-            "${LAYOUTS[@]}"
+        train cuprl pool4 distill_layouts "$seed" 48000 \
+            --teacher "$(realpath "$OUT")/teacher_layouts_dense/seed0" "${LAYOUTS[@]}" --set "env.layouts.obstacles=[6,9]"
         evaluate "$OUT/distill_layouts/seed$seed" pool4
         evaluate "$OUT/distill_layouts/seed$seed" pool4-test
     done
