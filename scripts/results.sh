@@ -35,6 +35,14 @@ train() {  # algo world name seed steps [--set ...]
         --device cpu --threads 1 --no-progress --out "$OUT/$name/seed$seed" "$@"
 }
 
+evaluate_last() {  # run_dir world: the last checkpoint, both scenarios, into run_dir/eval_last
+    for scenario in air-water water-air; do
+        [ -f "$1/eval_last/$2_$scenario/summary.json" ] && continue
+        "$CUPRL" evaluate --run "$1" --world "$2" --scenario "$scenario" --episodes 200 --checkpoint last \
+            --device cpu --threads 1 --out "$1/eval_last/$2_$scenario"
+    done
+}
+
 evaluate() {  # run_dir world
     [ -f "$1/eval/$2/summary.json" ] && return 0
     "$CUPRL" evaluate --run "$1" --world "$2" --episodes 200 --checkpoint best --device cpu --threads 1
@@ -168,8 +176,10 @@ teacher_layouts_dense() {  # the same on denser layouts: 6-9 obstacles
     for seed in $SEEDS; do
         train sac pool4 teacher_layouts_dense "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}" \
             --set "env.layouts.obstacles=[6,9]"
-        evaluate "$OUT/teacher_layouts_dense/seed$seed" pool4
-        evaluate "$OUT/teacher_layouts_dense/seed$seed" pool4-test
+        for world in pool4 pool4-test; do
+            evaluate "$OUT/teacher_layouts_dense/seed$seed" "$world"
+            evaluate_last "$OUT/teacher_layouts_dense/seed$seed" "$world"
+        done
     done
 }
 
