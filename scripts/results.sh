@@ -139,7 +139,7 @@ priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 ra
 }
 
 looks() {  # issue 15 §4: the image runs under random looks and each water preset, on pool4
-    for run in "$OUT"/distill_wide_pool4/seed*; do
+    for run in "$OUT"/${LOOKS_GROUP:-distill_wide_pool4}/seed*; do  # LOOKS_GROUP=distill_layouts: those
         for look in randomize clear coastal turbid; do
             local flag=(--water "$look")
             [ "$look" = randomize ] && flag=(--randomize)
