@@ -6,7 +6,7 @@
 # Groups: sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
-#         distill_layouts
+#         distill_layouts teacher_layouts_val
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core.
 set -euo pipefail
@@ -16,7 +16,7 @@ OUT=${1:-out/results}
 shift || true
 ALL="sac_pool4 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
-ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts report"
+ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -189,6 +189,18 @@ distill_layouts() {  # cuprl distilled on the dense random layouts from the dens
             --teacher "$(realpath "$OUT")/teacher_layouts_dense/seed0" "${LAYOUTS[@]}" --set "env.layouts.obstacles=[6,9]"
         evaluate "$OUT/distill_layouts/seed$seed" pool4
         evaluate "$OUT/distill_layouts/seed$seed" pool4-test
+    done
+}
+
+teacher_layouts_val() {  # the dense layout teachers, best.pt chosen on 6 held-out validation layouts
+    for seed in $SEEDS; do
+        train sac pool4 teacher_layouts_val "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}" \
+            --set "env.layouts.obstacles=[6,9]" --set schedule.validation_layouts=6 \
+            --set schedule.select_by=validation
+        for world in pool4 pool4-test; do
+            evaluate "$OUT/teacher_layouts_val/seed$seed" "$world"
+            evaluate_last "$OUT/teacher_layouts_val/seed$seed" "$world"
+        done
     done
 }
 

@@ -249,3 +249,129 @@ def test_a_layout_config_the_arena_cannot_hold_fails_when_the_env_is_made():
         layout_env(obstacles=(12, 14))
     with pytest.raises(ConfigError, match="obstacles fitted"):
         random_layout(POOL4, dataclasses.replace(ON, obstacles=(12, 14)), 0, 0)
+
+
+# ---------------------------------------------------------------- held-out validation layouts
+
+
+def test_validation_layouts_keep_the_scenarios_clear_and_are_never_training_layouts():
+    from cuprl.sim.layouts import validation_layouts
+
+    layouts = validation_layouts(POOL4, ON, 6)
+    again = validation_layouts(POOL4, dataclasses.replace(ON, base_fraction=0.7), 6)
+    assert [w.obstacles for w in layouts] == [w.obstacles for w in again]  # base_fraction plays no part
+    training = {drawn(seed, i).obstacles for seed in range(3) for i in range(20)}
+    for i, world in enumerate(layouts):
+        assert world.name == f"pool4~validation{i}"
+        assert world.scenarios == POOL4.scenarios
+        assert world.obstacles != POOL4.obstacles and world.obstacles not in training
+        check_world(world)  # also: each goal is reachable from its start
+        geometry = SceneGeometry.from_world(world)
+        ends = [p for sc in world.scenarios.values() for p in (sc.start, sc.goal)]
+        # Obstacles are vertical: the clearance of a start or goal is horizontal, at least gap_m.
+        clear = geometry.obstacle_sdf(torch.tensor(ends, dtype=torch.float32))
+        assert float(clear.min()) >= ON.gap_m - 1e-4
+
+
+def test_validation_layouts_need_a_world_with_scenarios():
+    from cuprl.sim.layouts import validation_layouts
+
+    with pytest.raises(ConfigError, match="no fixed scenarios"):
+        validation_layouts(dataclasses.replace(POOL4, scenarios={}), ON, 2)
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        (["schedule.validation_layouts=2", "schedule.scenario_episodes=0"], "scenario_episodes"),
+        (["schedule.select_by=validation"], "validation_layouts is 0"),
+        (["schedule.validation_layouts=2", "schedule.select_by=latest"], "select_by"),
+        (["schedule.validation_layouts=-1"], "validation_layouts"),
+    ],
+)
+def test_bad_validation_settings_are_refused(overrides, match):
+    from cuprl.train import make_config
+
+    with pytest.raises(ConfigError, match=match):
+        make_config("tiny", ["schedule.scenario_episodes=2", *overrides], algo="sac", world="pool4")
+
+
+def test_use_world_flies_the_new_world_from_the_next_reset():
+    from cuprl.sim.layouts import validation_layouts
+
+    world = validation_layouts(POOL4, ON, 1)[0]
+    env = gymnasium.make_vec(
+        "cuprl/HUAUVNav-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        world="pool4",
+        scenario="air-water",
+        camera=False,
+        range_sensor=True,
+    )
+    env.reset_tensor(seed=0)
+    env.use_world(world)
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step_tensor(torch.zeros(2, 3))
+    obs, info = env.reset_tensor(seed=0)
+    assert env.sim.world is world
+    expected = SceneGeometry.from_world(world).sdf(torch.as_tensor(info["position"], dtype=torch.float32))
+    torch.testing.assert_close(torch.as_tensor(info["min_obstacle_distance"], dtype=torch.float32), expected)
+    layouts_env = gymnasium.make_vec(
+        "cuprl/HUAUVNav-v0",
+        num_envs=1,
+        vectorization_mode="vector_entry_point",
+        world="pool4",
+        camera=False,
+        config=SimConfig(layouts=ON),
+    )
+    with pytest.raises(ConfigError, match="own random layouts"):
+        layouts_env.use_world(world)
+
+
+def test_rank_orders_evaluations_by_the_chosen_score():
+    from cuprl.train.loop import rank
+
+    def ev(aw, wa, vaw, vwa, ret=0.0):
+        return {
+            "eval/air-water_success": aw,
+            "eval/water-air_success": wa,
+            "eval/return": ret,
+            "eval/validation_air-water_success": vaw,
+            "eval/validation_water-air_success": vwa,
+        }
+
+    on_world, on_validation = ev(1.0, 1.0, 0.0, 0.25), ev(0.5, 0.5, 0.5, 0.5)
+    assert rank(on_world) > rank(on_validation)  # no validation layouts: the world's scenarios
+    assert rank(on_world, "scenarios", True) > rank(on_validation, "scenarios", True)
+    assert rank(on_validation, "validation", True) > rank(on_world, "validation", True)
+    assert rank(on_validation, "both", True) < rank(on_world, "both", True)  # 0.5 vs 0.5625
+    assert rank(ev(1, 1, 0.5, 0.5, ret=1.0), "validation", True) > rank(
+        ev(0, 0, 0.5, 0.5, 9.0), "validation", True
+    )
+    assert rank({"eval/success": 0.25, "eval/return": 2.0}) == (0.25, 2.0)
+
+
+def test_a_training_run_logs_the_validation_layouts_and_keeps_best_by_them(tmp_path):
+    import csv
+
+    from cuprl.train import make_config, train
+    from cuprl.train.rundir import BEST_FILE, load_tensors
+
+    overrides = [
+        "schedule.eval_every_steps=200",
+        "schedule.scenario_episodes=1",
+        "schedule.validation_layouts=2",
+        "schedule.select_by=validation",
+    ]
+    cfg = make_config("tiny", overrides, algo="sac", world="pool4", steps=400, seed=0, device="cpu")
+    train(cfg, tmp_path / "run", progress=False)
+    with open(tmp_path / "run" / "metrics.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("eval/validation_air-water_success")]
+    assert len(rows) == 2
+    for row in rows:
+        for key in ("eval/validation_air-water_success", "eval/validation_water-air_success"):
+            assert float(row[key]) in (0.0, 0.5, 1.0)  # one episode in each of two layouts
+        assert 0.0 <= float(row["eval/validation_collision"]) <= 1.0
+    best = load_tensors(tmp_path / "run" / BEST_FILE)
+    assert len(best["best_score"]) == 3

@@ -75,6 +75,7 @@ from cuprl.sim import task
 from cuprl.sim.layouts import random_layout
 from cuprl.sim.simulator import SimConfig, SimState, Simulator, StepResult
 from cuprl.sim.task import EVENT_NAMES, pose_bounds
+from cuprl.sim.world import World
 from cuprl.sim.world_checks import VehicleLimits
 
 _SHORTCUTS = (
@@ -326,6 +327,20 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
             )
         self._state = self.sim.reseed(self._state, mask, seeds)
         self._needs_reset = self._needs_reset | mask
+
+    def use_world(self, world: World) -> None:
+        """Fly ``world`` from the next :meth:`reset_tensor` on (held-out validation layouts, issue 15).
+
+        Every row must restart in it, so the envs need a reset before the next step. Refused while
+        random layouts are on: those swap the world themselves.
+
+        Raises:
+            ConfigError: random layouts are on, or the env flies a fixed scenario ``world`` lacks.
+        """
+        if self.sim_config.layouts.enabled:
+            raise ConfigError("use_world: this env draws its own random layouts (env.layouts.enabled)")
+        self.sim.set_world(world)
+        self._state, self._last = None, None
 
     @property
     def layout_index(self) -> int:

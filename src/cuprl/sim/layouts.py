@@ -29,6 +29,10 @@ Range = tuple[float, float]
 _STREAM = 0x1A7  # keeps the layout draws apart from any other NumPy stream seeded with (seed, index)
 _PLACE_TRIES = 200  # position draws per obstacle before a layout gives up on it
 _LAYOUT_TRIES = 20  # whole layouts drawn before the config is declared too crowded
+VALIDATION_SEED = 1_000_003
+"""The layout seed of the held-out validation layouts (:func:`validation_layouts`). Training layouts
+use the training env's reset seed (the run's seed, or a resume's seed of the form ``seed + 7919 (1 +
+step)``), so their (seed, index) streams never meet this one in practice."""
 
 
 @dataclass(frozen=True)
@@ -117,13 +121,21 @@ def _check_number(name: str, value, lo: float, hi: float, open_low: bool = False
 
 
 def random_layout(
-    base: World, cfg: LayoutConfig, seed: int, index: int, limits: VehicleLimits | None = None
+    base: World,
+    cfg: LayoutConfig,
+    seed: int,
+    index: int,
+    limits: VehicleLimits | None = None,
+    keep_scenarios: bool = False,
 ) -> World:
     """Layout ``index`` of ``seed``: ``base`` itself (with chance ``cfg.base_fraction``) or a new one.
 
-    A drawn layout keeps the base world's arena, wall and floor, and has no scenarios (training episodes
-    draw their starts and goals; the fixed scenarios belong to the base world). It passes
-    :func:`~cuprl.sim.world_checks.check_world` for ``limits``.
+    A drawn layout keeps the base world's arena, wall and floor. Without ``keep_scenarios`` it has no
+    scenarios (training episodes draw their starts and goals; the fixed scenarios belong to the base
+    world). With it, it keeps the base world's scenarios and no obstacle comes within ``cfg.gap_m`` of a
+    scenario's start or goal (horizontally): the base world's tasks among new obstacles, as ``pool4-test``
+    is ``pool4``'s. It passes :func:`~cuprl.sim.world_checks.check_world` for ``limits``, which with
+    scenarios also checks that each goal can be reached from its start.
 
     Raises:
         ConfigError: when ``_LAYOUT_TRIES`` draws in a row fail the world checks or fit fewer than
@@ -135,7 +147,8 @@ def random_layout(
         return base
     last_error = None
     for _ in range(_LAYOUT_TRIES):
-        world = _draw(base, cfg, gen, looks, f"{base.name}~layout{index}")
+        keep = base.scenarios if keep_scenarios else {}
+        world = _draw(base, cfg, gen, looks, f"{base.name}~layout{index}", keep)
         if len(world.obstacles) < cfg.obstacles[0]:  # the arena filled up before the fewest fitted
             last_error = f"only {len(world.obstacles)} of at least {cfg.obstacles[0]} obstacles fitted"
             continue
@@ -152,16 +165,24 @@ def random_layout(
 
 
 def _draw(
-    base: World, cfg: LayoutConfig, gen: np.random.Generator, looks: np.random.Generator, name: str
+    base: World,
+    cfg: LayoutConfig,
+    gen: np.random.Generator,
+    looks: np.random.Generator,
+    name: str,
+    scenarios: dict,
 ) -> World:
-    """One arrangement: obstacles placed one by one where they keep ``gap_m`` from the walls and from
-    each other (each box by its circumscribed circle), and a material of its own for each."""
+    """One arrangement: obstacles placed one by one where they keep ``gap_m`` from the walls, from
+    each other (each box by its circumscribed circle) and from the start and goal of each of
+    ``scenarios`` (which the layout keeps), and a material of its own for each."""
     arena = base.arena
     hw = arena.half_width_m
     center_z = 0.5 * (arena.floor_z_m + cfg.top_z_m)
     half_z = 0.5 * (cfg.top_z_m - arena.floor_z_m)
     wanted = int(gen.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
     placed: list[tuple[float, float, float]] = []  # (x, y, footprint radius)
+    # A scenario's start and goal stand like obstacles of footprint 0: nothing within gap_m of them.
+    keep_clear = [(p[0], p[1], 0.0) for sc in scenarios.values() for p in (sc.start, sc.goal)]
     obstacles, materials = [], {}
     for _ in range(wanted * _PLACE_TRIES):
         if len(obstacles) == wanted:
@@ -178,7 +199,9 @@ def _draw(
         if reach <= 0.0:
             continue
         x, y = (float(v) for v in gen.uniform(-reach, reach, size=2))
-        if any(math.hypot(x - px, y - py) - footprint - pr < cfg.gap_m for px, py, pr in placed):
+        if any(
+            math.hypot(x - px, y - py) - footprint - pr < cfg.gap_m for px, py, pr in (*placed, *keep_clear)
+        ):
             continue
         placed.append((x, y, footprint))
         material = f"layout{len(obstacles)}"
@@ -196,8 +219,35 @@ def _draw(
         source="cuprl.sim.layouts.random_layout",
         obstacles=tuple(obstacles),
         materials={**kept, **materials},
-        scenarios={},
+        scenarios=dict(scenarios),
     )
+
+
+def validation_layouts(
+    base: World, cfg: LayoutConfig, count: int, limits: VehicleLimits | None = None
+) -> list[World]:
+    """``count`` held-out layouts for choosing checkpoints: new obstacles, the base world's scenarios.
+
+    Layout i is layout i of :data:`VALIDATION_SEED` with ``base_fraction`` 0 and ``keep_scenarios``
+    (:func:`random_layout`): never the base world, never a training layout, the same for every run of
+    one config. Their names are ``<base>~validation<i>``.
+
+    Raises:
+        ConfigError: ``base`` has no scenarios, or the layouts cannot be drawn (:func:`random_layout`).
+    """
+    if not base.scenarios:
+        raise ConfigError(
+            f"world '{base.name}' has no fixed scenarios; validation layouts fly a world's scenarios "
+            "among new obstacles (set schedule.validation_layouts=0)"
+        )
+    drawn = dataclasses.replace(cfg, base_fraction=0.0)
+    return [
+        dataclasses.replace(
+            random_layout(base, drawn, VALIDATION_SEED, i, limits, keep_scenarios=True),
+            name=f"{base.name}~validation{i}",
+        )
+        for i in range(count)
+    ]
 
 
 _RED_MARGIN = 0.25  # colors whose red exceeds their green and blue by more than this are drawn again
@@ -219,4 +269,4 @@ def _material(name: str, gen: np.random.Generator) -> Material:
     return Material(name, color, texture, color2, float(gen.uniform(0.2, 0.8)))  # type: ignore[arg-type]
 
 
-__all__ = ["LayoutConfig", "random_layout"]
+__all__ = ["VALIDATION_SEED", "LayoutConfig", "random_layout", "validation_layouts"]

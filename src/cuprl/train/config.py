@@ -62,6 +62,10 @@ DERIVED: dict[str, str] = {
 """Dotted leaves that follow from others (value: from what); setting one is a ConfigError."""
 
 
+SELECT_BY = ("scenarios", "validation", "both")
+"""What can rank evaluations for ``best.pt`` (:attr:`Schedule.select_by`)."""
+
+
 @dataclass(frozen=True)
 class Schedule:
     """When the loop acts, learns, evaluates, logs and saves. Counts are env steps (transitions).
@@ -80,6 +84,16 @@ class Schedule:
             (``air-water``, ``water-air``) of the training world, logged as ``eval/<scenario>_success``
             *(ours, issue 12: training-time success on random starts does not predict the protocol)*;
             0: none.
+        validation_layouts: per evaluation, also ``scenario_episodes`` episodes of each fixed scenario
+            in each of this many held-out random layouts: the training world's scenarios among new
+            obstacles drawn with ``env.layouts``' settings (:func:`cuprl.sim.layouts.validation_layouts`;
+            never a training layout), logged as ``eval/validation_<scenario>_success`` (mean over the
+            layouts) and ``eval/validation_collision`` *(ours, issue 15: success on the training world's
+            two scenarios did not predict a held-out world)*; 0: none.
+        select_by: what ranks the evaluations for ``best.pt``: ``scenarios`` (the training world's
+            fixed scenarios, else the training-style episodes), ``validation`` (the validation layouts'
+            scenarios) or ``both`` (the mean of the two) *(ours)*. Ties are broken by the other
+            score, then the return.
         log_every_steps: env steps between CSV / TensorBoard rows *(ours: 250)*.
         checkpoint_every_steps: env steps between checkpoints *(ours: 10 000)*; one is also written at
             the end, and ``best.pt`` whenever an evaluation beats the best one so far.
@@ -97,6 +111,8 @@ class Schedule:
     eval_every_steps: int = 1000
     eval_episodes: int = 10
     scenario_episodes: int = 0
+    validation_layouts: int = 0
+    select_by: str = "scenarios"
     log_every_steps: int = 250
     checkpoint_every_steps: int = 10_000
     save_replay: bool = True
@@ -106,11 +122,23 @@ class Schedule:
             raise ConfigError(f"schedule.save_replay={self.save_replay!r} must be true or false")
         positive = ("steps", "num_envs", "eval_every_steps", "eval_episodes", "log_every_steps")
         positive += ("checkpoint_every_steps",)
-        for name in (*positive, "random_steps", "update_after_steps", "scenario_episodes"):
+        counts = ("random_steps", "update_after_steps", "scenario_episodes", "validation_layouts")
+        for name in (*positive, *counts):
             value = getattr(self, name)
             low = 1 if name in positive else 0
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 raise ConfigError(f"schedule.{name}={value!r} must be an integer >= {low}")
+        check_choice("schedule.select_by", self.select_by, SELECT_BY)
+        if self.validation_layouts and not self.scenario_episodes:
+            raise ConfigError(
+                f"schedule.validation_layouts={self.validation_layouts} flies schedule.scenario_episodes "
+                "episodes per scenario and layout, which is 0; set schedule.scenario_episodes >= 1"
+            )
+        if self.select_by != "scenarios" and not self.validation_layouts:
+            raise ConfigError(
+                f"schedule.select_by={self.select_by!r} ranks by the validation layouts, but "
+                "schedule.validation_layouts is 0; set it >= 1 or select_by='scenarios'"
+            )
         ratio = self.update_ratio
         if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not 0 < ratio < math.inf:
             raise ConfigError(f"schedule.update_ratio={ratio!r} must be a finite number > 0 (paper: 1)")

@@ -17,9 +17,14 @@ return), ``eval/success`` (fraction of episodes with at least one arrival, d < 0
 ``schedule.scenario_episodes = n > 0``, each evaluation also runs n episodes of each fixed scenario of the
 training world (a vector env of n envs per scenario, seeds from ``seed + EVAL_SEED_OFFSET``), logged as
 ``eval/air-water_success``, ``eval/water-air_success`` and their ``_collision`` rates. Every evaluation
-flies its episodes on :func:`cuprl.evaluate.episodes.run_episodes`, ``cuprl evaluate``'s runner. After every
-evaluation that beats the best so far (mean scenario success when logged, else ``eval/success``; ties
-broken by ``eval/return``) the agent is also saved as ``best.pt``.
+flies its episodes on :func:`cuprl.evaluate.episodes.run_episodes`, ``cuprl evaluate``'s runner. With
+``schedule.validation_layouts = V > 0`` the same n episodes per scenario also fly in each of V held-out
+random layouts (:func:`cuprl.sim.layouts.validation_layouts`: the scenarios among new obstacles, never a
+training layout), logged as ``eval/validation_air-water_success``, ``eval/validation_water-air_success``
+(means over the layouts) and ``eval/validation_collision``. After every evaluation that beats the best
+so far the agent is also saved as ``best.pt``; ``schedule.select_by`` says what ranks them: the training
+world's scenarios (``scenarios``: mean scenario success when logged, else ``eval/success``; ties broken
+by ``eval/return``), the validation layouts (``validation``) or the mean of both (``both``).
 
 Distillation: with a ``teacher`` (``cfg.teacher.run``), the teacher's mixture acts while it teaches and
 every update is given its labels (:mod:`cuprl.train.teacher`); the random-action warm-up is skipped.
@@ -164,6 +169,15 @@ class _Run:
         self.env, self.eval_env = make_env(k, False), make_env(s.eval_episodes, True)
         n = s.scenario_episodes
         self.scenario_envs = {name: make_env(n, True, scenario=name) for name in SCENARIOS} if n else {}
+        self.validation, self.validation_envs = [], {}
+        if s.validation_layouts:  # held-out layouts; their envs switch worlds at each evaluation
+            from cuprl.sim.layouts import validation_layouts
+            from cuprl.sim.world_checks import VehicleLimits
+
+            limits = VehicleLimits.from_task(self.eval_env.sim_config.task)
+            base = self.eval_env.sim.world
+            self.validation = validation_layouts(base, cfg.env.layouts, s.validation_layouts, limits)
+            self.validation_envs = {name: make_env(n, True, scenario=name) for name in SCENARIOS}
         spec = self.env.observation_spec  # what the replay stores and the agent reads (issue 13 §5)
         self.agent = Agent.for_spec(self.agent_cfg, spec, self.device, seed=cfg.seed)
         self.replay = ReplayBuffer.for_spec(cfg.replay, spec, k, self.device, seed=cfg.seed)
@@ -316,6 +330,18 @@ class _Run:
             ep, _ = run_episodes(env, policy, env.num_envs, seed, max_steps)
             out[f"eval/{name}_success"] = float((ep["outcome"] == "success").mean())
             out[f"eval/{name}_collision"] = float((ep["outcome"] == "collision").mean())
+        if self.validation:
+            success: dict[str, list[float]] = {name: [] for name in self.validation_envs}
+            collision = []
+            for world in self.validation:
+                for name, env in self.validation_envs.items():
+                    env.use_world(world)
+                    ep, _ = run_episodes(env, policy, env.num_envs, seed, max_steps)
+                    success[name].append(float((ep["outcome"] == "success").mean()))
+                    collision.append(float((ep["outcome"] == "collision").mean()))
+            for name, rates in success.items():
+                out[f"eval/validation_{name}_success"] = float(np.mean(rates))
+            out["eval/validation_collision"] = float(np.mean(collision))
         return out
 
     # ------------------------------------------------------------------ logs and checkpoints
@@ -343,14 +369,8 @@ class _Run:
         if self.logger is not None:
             self.logger(self.step, {"steps_per_s": speed, **row})
 
-    def _score(self) -> tuple[float, float]:
-        """The last evaluation's rank for ``best.pt``: mean scenario success when logged, else the
-        training-episode success; then the return."""
-
-        last = self.last
-        scen = [last[f"eval/{name}_success"] for name in SCENARIOS if f"eval/{name}_success" in last]
-        success = float(np.mean(scen)) if scen else last.get("eval/success", 0.0)
-        return success, last.get("eval/return", -math.inf)
+    def _score(self) -> tuple[float, ...]:
+        return rank(self.last, self.cfg.schedule.select_by, bool(self.validation))
 
     def _maybe_keep_best(self) -> None:
         score = self._score()
@@ -432,7 +452,7 @@ class _Run:
         self.csv.close()
         if self.tb is not None:
             self.tb.close()
-        for env in (self.env, self.eval_env, *self.scenario_envs.values()):
+        for env in (self.env, self.eval_env, *self.scenario_envs.values(), *self.validation_envs.values()):
             env.close()
 
 
@@ -498,6 +518,29 @@ class PhaseTimer:
         finally:
             sync_device(self.device)
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+
+
+def rank(
+    last: Mapping[str, float], select_by: str = "scenarios", validation: bool = False
+) -> tuple[float, ...]:
+    """An evaluation's rank for ``best.pt`` (higher is better; ``schedule.select_by``).
+
+    The training world's score is the mean scenario success when logged, else the training-episode
+    success (``eval/success``). Without ``validation`` layouts: (score, return). With them: (the chosen
+    score, the other score, return), where ``both`` ranks by the mean of the two, then the validation
+    score.
+    """
+    scen = [last[f"eval/{name}_success"] for name in SCENARIOS if f"eval/{name}_success" in last]
+    success = float(np.mean(scen)) if scen else last.get("eval/success", 0.0)
+    ret = last.get("eval/return", -math.inf)
+    if not validation:
+        return success, ret
+    val = float(np.mean([last[f"eval/validation_{name}_success"] for name in SCENARIOS]))
+    if select_by == "scenarios":
+        return success, val, ret
+    if select_by == "validation":
+        return val, success, ret
+    return 0.5 * (success + val), val, ret
 
 
 def _numpy_state_to_tensors(state: tuple) -> tuple:
