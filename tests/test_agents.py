@@ -463,3 +463,51 @@ def test_for_spec_checks_the_range_beams_of_the_state_agent() -> None:
     with pytest.raises(ConfigError, match="range_beams=20 but the env's observation has 12"):
         Agent.for_spec(algorithm_config("sac", hidden_dim=16), spec)
     assert Agent.for_spec(algorithm_config("sac", hidden_dim=16, range_beams=12), spec, seed=0).pose_dim == 4
+
+
+# ---------------------------------------------------------------- the optimizer
+
+
+def _adam_pair(seed: int = 0):
+    from cuprl.agents.optim import FastAdam
+
+    torch.manual_seed(seed)
+    net = torch.nn.Sequential(torch.nn.Linear(5, 16), torch.nn.ReLU(), torch.nn.Linear(16, 2))
+    twin = copy.deepcopy(net)
+    ref = torch.optim.Adam(net.parameters(), lr=3e-3, betas=(0.5, 0.999), weight_decay=1e-4, fused=True)
+    fast = FastAdam(twin.parameters(), lr=3e-3, betas=(0.5, 0.999), weight_decay=1e-4)
+    return net, ref, twin, fast
+
+
+def _adam_step(net, opt, x, skip_last: bool = False) -> None:
+    opt.zero_grad(set_to_none=True)
+    net(x).pow(2).mean().backward()
+    if skip_last:  # a parameter without a gradient this step
+        net[2].bias.grad = None
+    opt.step()
+
+
+def test_fast_adam_steps_exactly_as_torch_fused_adam_and_round_trips_its_state():
+    net, ref, twin, fast = _adam_pair()
+    g = torch.Generator().manual_seed(1)
+    for i in range(6):
+        x = torch.randn(8, 5, generator=g)
+        for model, opt in ((net, ref), (twin, fast)):
+            _adam_step(model, opt, x, skip_last=i == 3)
+    for a, b in zip(net.parameters(), twin.parameters()):
+        assert torch.equal(a, b)
+    # A fresh optimizer loaded from the state goes on exactly as the original.
+    from cuprl.agents.optim import FastAdam
+
+    buf = io.BytesIO()
+    torch.save(fast.state_dict(), buf)
+    buf.seek(0)
+    resumed_net = copy.deepcopy(twin)
+    resumed = FastAdam(resumed_net.parameters(), lr=3e-3, betas=(0.5, 0.999), weight_decay=1e-4)
+    resumed.load_state_dict(torch.load(buf))
+    x = torch.randn(8, 5, generator=g)
+    for model, opt in ((net, ref), (twin, fast), (resumed_net, resumed)):
+        _adam_step(model, opt, x)
+    for a, b, c in zip(net.parameters(), twin.parameters(), resumed_net.parameters()):
+        assert torch.equal(a, b) and torch.equal(a, c)
+    assert ref.state_dict()["state"].keys() == fast.state_dict()["state"].keys()

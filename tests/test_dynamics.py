@@ -363,3 +363,38 @@ def test_toml_lists_become_tuples():
     p = HydroneParams(drag_cda_m2=[0.1, 0.1, 0.2])
     assert p.drag_cda_m2 == (0.1, 0.1, 0.2)
     hash(DynamicsConfig(hydrone=p))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    substeps=st.integers(1, 40),
+    tau_s=st.floats(0.05, 2.0),
+    dt=st.sampled_from([0.005, 0.01, 0.02]),
+)
+def test_the_kinematic_closed_form_matches_its_substeps_one_by_one(seed, substeps, tau_s, dt):
+    """The closed form of a control period against the naive loop of exact substeps, in float64."""
+    from cuprl.sim.dynamics import KinematicParams, _kinematic_period, _kinematic_substep
+
+    g = torch.Generator().manual_seed(seed)
+    n = 32
+    zero = torch.zeros(n, 3, dtype=torch.float64)
+    body = BodyState(
+        pos=torch.randn(n, 3, generator=g, dtype=torch.float64),
+        yaw=(torch.rand(n, generator=g, dtype=torch.float64) * 2 - 1) * math.pi,
+        vel=0.3 * torch.randn(n, 3, generator=g, dtype=torch.float64),
+        yaw_rate=0.3 * torch.randn(n, generator=g, dtype=torch.float64),
+        ctrl_integral=zero,
+        wind=zero,
+        current=zero,
+    )
+    command = action_to_command(torch.rand(n, 3, generator=g, dtype=torch.float64) * 2 - 1)
+    p = KinematicParams(tau_s=tau_s)
+    ref = body
+    for _ in range(substeps):
+        ref = _kinematic_substep(p, ref, command, dt)
+    out = _kinematic_period(p, body, command, dt, substeps)
+    for name in ("pos", "vel", "yaw_rate"):
+        torch.testing.assert_close(getattr(out, name), getattr(ref, name), rtol=0, atol=1e-12)
+    assert float(wrap_angle(out.yaw - ref.yaw).abs().max()) < 1e-12
+    assert float(out.yaw.abs().max()) <= math.pi

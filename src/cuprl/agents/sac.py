@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import functools
 import math
 from collections.abc import Mapping
 from typing import Any, NamedTuple
@@ -75,6 +74,7 @@ from cuprl.agents.contrastive import (
     shift_offsets,
 )
 from cuprl.agents.networks import Actor, Critic, IdentityEncoder, PixelEncoder, soft_update, weight_init
+from cuprl.agents.optim import FastAdam
 from cuprl.envs.spec import ObservationSpec
 from cuprl.errors import CheckpointError, ConfigError, ShapeError
 from cuprl.replay import combine_td_errors
@@ -256,8 +256,9 @@ class Agent:
     def _build_optimizers(self) -> None:
         cfg = self.cfg
         # Fused Adam: one kernel per step instead of ~10 memory-bound passes per tensor (4x faster on CPU
-        # for the ~9 M parameters of the paper config, where the for-loop Adam costs ~0.25 encoder passes).
-        adam = functools.partial(torch.optim.Adam, fused=self.device.type in ("cpu", "cuda"))
+        # for the ~9 M parameters of the paper config, where the for-loop Adam costs ~0.25 encoder passes),
+        # with its per-step Python bookkeeping done once (FastAdam: ~20 % of a small `sac` update).
+        adam = FastAdam if self.device.type in ("cpu", "cuda") else torch.optim.Adam
         self.log_alpha = torch.tensor(math.log(cfg.init_temperature), device=self.device, requires_grad=True)
         self.actor_opt = adam(self.actor.parameters(), cfg.actor_lr, betas=(cfg.actor_beta1, 0.999))
         self.critic_opt = adam(self.critic.q_parameters(), cfg.critic_lr, betas=(cfg.critic_beta1, 0.999))

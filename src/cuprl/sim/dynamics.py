@@ -27,6 +27,7 @@ make the integrator overshoot, even for a body entering the water fast.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -376,7 +377,9 @@ def stationary_disturbances(p: HydroneParams, noise: Tensor) -> tuple[Tensor, Te
 
 
 def _kinematic_substep(p: KinematicParams, b: BodyState, command: Tensor, dt: float) -> BodyState:
-    # Exact discretisation of dv/dt = (v_cmd - v) / tau over one substep with v_cmd held.
+    """One substep of the ``kinematic`` model, the reference :func:`_kinematic_period` is exact for
+    (tests compare the two): dv/dt = (v_cmd - v) / tau and d(yaw rate)/dt likewise, discretised exactly
+    over ``dt`` with the command held, then the position and yaw advanced by the new rates."""
     keep = math.exp(-dt / p.tau_s)
     c, s = torch.cos(b.yaw), torch.sin(b.yaw)
     v_cmd = torch.stack((command[:, 0] * c, command[:, 0] * s, command[:, 2]), dim=1)
@@ -385,6 +388,44 @@ def _kinematic_substep(p: KinematicParams, b: BodyState, command: Tensor, dt: fl
     return dataclasses.replace(
         b, pos=b.pos + dt * vel, yaw=wrap_angle(b.yaw + dt * yaw_rate), vel=vel, yaw_rate=yaw_rate
     )
+
+
+@functools.lru_cache(maxsize=16)
+def _kinematic_weights(
+    tau_s: float, dt: float, n: int, device: torch.device, dtype: torch.dtype
+) -> tuple[Tensor, Tensor, Tensor, float, float]:
+    """The closed form's constants for n substeps of ``dt`` (:func:`_kinematic_period`)."""
+    k = math.exp(-dt / tau_s)
+    geo = [sum(k**i for i in range(1, m + 1)) for m in range(n + 1)]  # G_m = k + ... + k^m
+    as_t = functools.partial(torch.tensor, device=device, dtype=dtype)
+    before = as_t(list(range(n)))  # substep j (1..n) steers by the yaw after j - 1 substeps
+    geo_before = as_t(geo[:n])
+    vel_w = as_t([(1.0 - k) * k ** (n - j) for j in range(1, n + 1)])
+    pos_w = as_t([1.0 - k ** (n - j + 1) for j in range(1, n + 1)])
+    return before, geo_before, torch.stack((vel_w, pos_w), 1), k**n, geo[n]
+
+
+def _kinematic_period(p: KinematicParams, b: BodyState, command: Tensor, dt: float, n: int) -> BodyState:
+    """``n`` substeps of :func:`_kinematic_substep` in closed form (one batch of tensor ops, not n).
+
+    With k = exp(-dt / tau) and the command (u, r_cmd, w) held: the yaw rate after j substeps is
+    r_j = r_cmd + (r_0 - r_cmd) k^j, so the yaw is psi_j = psi_0 + dt (j r_cmd + (r_0 - r_cmd) G_j),
+    G_j = k + ... + k^j. Substep j tracks v_cmd,j = (u cos psi_{j-1}, u sin psi_{j-1}, w), and
+    v_j = k v_{j-1} + (1 - k) v_cmd,j unrolls to v_n = k^n v_0 + sum_j (1 - k) k^(n-j) v_cmd,j and
+    p_n = p_0 + dt (G_n v_0 + sum_j (1 - k^(n-j+1)) v_cmd,j).
+    """
+    before, geo_before, weights, k_n, geo_n = _kinematic_weights(p.tau_s, dt, n, b.yaw.device, b.yaw.dtype)
+    u, r_cmd, w = command.unbind(1)
+    r_off = b.yaw_rate - r_cmd
+    psi = b.yaw[:, None] + dt * (before * r_cmd[:, None] + geo_before * r_off[:, None])  # (N, n)
+    sums = torch.stack((torch.cos(psi), torch.sin(psi)), 1) @ weights  # (N, 2 [x, y], 2 [vel, pos])
+    sums = sums * u[:, None, None]
+    vel_w_sum, pos_w_sum = 1.0 - k_n, n - geo_n  # the sums of the weights (the vertical command's)
+    vz = w * vel_w_sum
+    vel = k_n * b.vel + torch.stack((sums[:, 0, 0], sums[:, 1, 0], vz), 1)
+    pos = b.pos + dt * (geo_n * b.vel + torch.stack((sums[:, 0, 1], sums[:, 1, 1], w * pos_w_sum), 1))
+    yaw = wrap_angle(b.yaw + dt * (n * r_cmd + geo_n * r_off))
+    return dataclasses.replace(b, pos=pos, yaw=yaw, vel=vel, yaw_rate=r_cmd + r_off * k_n)
 
 
 def _hydrone_substep(
@@ -450,7 +491,9 @@ def _hydrone_substep(
     )
 
 
-def step(cfg: DynamicsConfig, body: BodyState, command: Tensor, ctrl_dt_s: float, noise: Tensor) -> BodyState:
+def step(
+    cfg: DynamicsConfig, body: BodyState, command: Tensor, ctrl_dt_s: float, noise: Tensor | None = None
+) -> BodyState:
     """Advance one control period.
 
     Args:
@@ -460,8 +503,8 @@ def step(cfg: DynamicsConfig, body: BodyState, command: Tensor, ctrl_dt_s: float
             as from :func:`action_to_command`; held for the whole period.
         ctrl_dt_s: s, control period; a whole multiple of ``cfg.sim_dt_s`` (else ConfigError).
         noise: (N, 6) standard normal, advancing the wind (3) and current (3) OU processes once per
-            period; ignored for the kinematic model or with disturbances off, in which case wind and
-            current pass through unchanged and do not act.
+            period; ignored (and may be None) for the kinematic model or with disturbances off, in
+            which case wind and current pass through unchanged and do not act.
 
     Returns:
         The state after ``ctrl_dt_s``. Nothing is mutated.
@@ -472,15 +515,14 @@ def step(cfg: DynamicsConfig, body: BodyState, command: Tensor, ctrl_dt_s: float
         raise ShapeError(f"command must have shape ({n}, 3), got {tuple(command.shape)}")
     dt = cfg.sim_dt_s
     if cfg.model == "kinematic":
-        for _ in range(n_sub):
-            body = _kinematic_substep(cfg.kinematic, body, command, dt)
-        return body
+        return _kinematic_period(cfg.kinematic, body, command, dt, n_sub)
 
     p = cfg.hydrone
     if cfg.disturbances:
-        if noise.shape != (n, DISTURBANCE_NOISE_DIM):
+        if noise is None or noise.shape != (n, DISTURBANCE_NOISE_DIM):
             raise ShapeError(
-                f"noise must have shape ({n}, {DISTURBANCE_NOISE_DIM}), got {tuple(noise.shape)}"
+                f"noise must have shape ({n}, {DISTURBANCE_NOISE_DIM}), got "
+                f"{None if noise is None else tuple(noise.shape)}"
             )
         body = dataclasses.replace(
             body,

@@ -329,8 +329,10 @@ class Simulator:
             else reset_mask.to(device=self.device, dtype=torch.bool)
         )
         cfg = self.cfg
-        key = rng.derive_key(state.seed, state.episode, rng.DISTURBANCE, state.steps)
-        noise = rng.normal(key, dynamics.DISTURBANCE_NOISE_DIM)
+        noise = None  # drawn only where it acts: a pure function of its key, so skipping it moves no stream
+        if cfg.dynamics.model == "hydrone" and cfg.dynamics.disturbances:
+            key = rng.derive_key(state.seed, state.episode, rng.DISTURBANCE, state.steps)
+            noise = rng.normal(key, dynamics.DISTURBANCE_NOISE_DIM)
         command = dynamics.action_to_command(action)
         body = self._physics(body=state.body, command=command, noise=noise)
 
@@ -361,7 +363,12 @@ class Simulator:
         # Resampling is skipped when no row needs it (the common case); the check costs one sync.
         if cfg.task.respawn_goal and bool(respawn.any()):
             stepped = self._respawn_goals(stepped, respawn)
-        new_state = self._reset_rows(stepped, reset_mask) if bool(reset_mask.any()) else stepped
+        if not bool(reset_mask.any()):  # the common case: every row stepped, its distances are known
+            obs = self._observe(stepped, reset_mask, known=(dist, clearance))
+            return stepped, dataclasses.replace(
+                obs, reward=reward, terminated=terminated, truncated=truncated, event=event
+            )
+        new_state = self._reset_rows(stepped, reset_mask)
         obs = self._observe(new_state, reset_mask)
         keep = ~reset_mask
         return new_state, dataclasses.replace(
@@ -388,7 +395,10 @@ class Simulator:
             )
         return action.clamp(-1.0, 1.0)
 
-    def _observe(self, state: SimState, reset: Tensor) -> StepResult:
+    def _observe(
+        self, state: SimState, reset: Tensor, known: tuple[Tensor, Tensor] | None = None
+    ) -> StepResult:
+        """The observation of ``state``; ``known``: its (distance, clearance), when already computed."""
         body = state.body
         frames = self._sense(state)
         n = state.num_envs
@@ -406,8 +416,8 @@ class Simulator:
             terminated=false,
             truncated=false,
             event=torch.zeros(n, dtype=torch.int64, device=self.device),
-            distance=task.distance(body.pos, state.goal),
-            clearance=self.geometry.sdf(body.pos),
+            distance=task.distance(body.pos, state.goal) if known is None else known[0],
+            clearance=self.geometry.sdf(body.pos) if known is None else known[1],
             reset=reset,
         )
 
