@@ -329,3 +329,43 @@ def test_sac_scales_ranges_into_the_unit_interval_and_checks_their_length():
     assert torch.equal(agent.critic.encoder.forward_conv(ranges), torch.ones(1, 20))
     with pytest.raises(ValueError, match="range_beams"):
         agent.act({"pose": torch.zeros(1, 4), "ranges": torch.zeros(1, 19)})
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    index=st.integers(0, 500),
+    world=st.sampled_from(["pool4", "pool4-test", "maze", "maze-test"]),
+)
+def test_the_upright_prism_path_reads_what_the_general_ray_search_reads(seed, index, world):
+    """Every shipped world and random layout (yawed boxes, cylinders) is upright: the batched 2-D path
+    must agree with the camera's general 3-D search, beam for beam."""
+    from cuprl.sim.layouts import LayoutConfig, random_layout
+
+    base = load_world(world)
+    scene = (
+        random_layout(base, LayoutConfig(enabled=True, base_fraction=0.25), seed, index) if index else base
+    )
+    sensor = RangeSensor(SceneGeometry.from_world(scene), RangeSensorConfig(beams=36, fov_deg=360.0))
+    assert sensor._prisms is not None
+    g = torch.Generator().manual_seed(seed)
+    hw = scene.arena.half_width_m - 0.3
+    pos = torch.cat(
+        [(torch.rand(64, 2, generator=g) * 2 - 1) * hw, torch.rand(64, 1, generator=g) * 5 - 1], 1
+    )
+    yaw = (torch.rand(64, generator=g) * 2 - 1) * math.pi
+    fast = sensor.read(pos, yaw)
+    sensor._prisms = None  # the general path
+    torch.testing.assert_close(fast, sensor.read(pos, yaw), rtol=0, atol=1e-4)
+
+
+def test_a_scene_with_a_sphere_or_a_tilt_takes_the_general_path():
+    from cuprl.sim.world import Sphere
+
+    base = load_world("pool4")
+    for extra in (
+        Sphere((0.0, 3.0, 1.0), 0.5, "pillar"),
+        Box((3.0, 0.0, 1.0), (0.3, 0.3, 0.3), (0.2, 0.0, 0.0), "pillar"),
+    ):
+        scene = dataclasses.replace(base, obstacles=(*base.obstacles, extra))
+        assert RangeSensor(SceneGeometry.from_world(scene), RangeSensorConfig())._prisms is None

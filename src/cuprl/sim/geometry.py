@@ -359,7 +359,7 @@ class SceneGeometry:
         Returns:
             (t, surface), each (...): see :class:`Hit`.
         """
-        best_t, best_s = self._arena(o, d)
+        best_t, best_s = self.walls_and_floor(o, d)
         for k in self.in_half_space(half_space):
             prim = self.primitives[k]
             lo = prim.point_to_local(o) if local_origins is None else tuple(local_origins[k])
@@ -421,7 +421,7 @@ class SceneGeometry:
         """:meth:`cast` for rays given as (..., 3) tensors."""
         return self.cast(o.unbind(-1), d.unbind(-1))
 
-    def _arena(self, o: V3, d: V3) -> tuple[Tensor, Tensor]:
+    def walls_and_floor(self, o: V3, d: V3) -> tuple[Tensor, Tensor]:
         """Where rays from inside the arena leave it: (t, surface id), each (...)."""
         hw = self.half_width_m
         P = self.num_obstacles

@@ -18,8 +18,12 @@ beams are horizontal) or the goal marker (a visual-only model in the ref code). 
 walls a beam sees nothing and reads ``max_m``.
 
 The rays reuse :meth:`cuprl.sim.geometry.SceneGeometry.nearest`, the camera's search; the sensor stays
-level when the camera pitches (the body has no pitch state: the vehicle flies level). The same code runs
-on CPU and CUDA and has no host synchronisation.
+level when the camera pitches (the body has no pitch state: the vehicle flies level). When every
+obstacle is an upright prism — a box turned about z only, or a cylinder with a vertical axis, as in
+every shipped world and every random layout — the beams are cast against all of them in one batch of
+tensor ops instead (:class:`_UprightPrisms`: a horizontal ray meets an upright prism in its 2-D outline,
+when the sensor's height lies within the prism's); the two agree to float rounding (tests). The same
+code runs on CPU and CUDA and has no host synchronisation.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ import torch
 from torch import Tensor
 
 from cuprl.errors import ConfigError
-from cuprl.sim.geometry import EPS_T, SceneGeometry
+from cuprl.sim.geometry import BIG, EPS_T, SceneGeometry
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,7 @@ class RangeSensor:
         angles = torch.tensor(cfg.beam_angles_rad(), dtype=torch.float64, device=self.device)
         self.angles = angles.to(torch.float32)
         self._cos, self._sin = angles.cos().to(torch.float32), angles.sin().to(torch.float32)
+        self._prisms = _UprightPrisms.of(geometry, self.device)
 
     @property
     def num_beams(self) -> int:
@@ -122,10 +127,85 @@ class RangeSensor:
         dy = sy * self._cos + cy * self._sin  # sin(yaw + a_i)
         d = (dx, dy, torch.zeros_like(dx))
         o = (pos[:, 0:1], pos[:, 1:2], pos[:, 2:3])  # (N, 1): one origin per sensor, shared by its beams
-        t, _ = self.geometry.nearest(o, d, self.geometry.local_origins(o), EPS_T)
+        if self._prisms is None:
+            t, _ = self.geometry.nearest(o, d, self.geometry.local_origins(o), EPS_T)
+        else:
+            t, _ = self.geometry.walls_and_floor(o, d)
+            t = torch.minimum(t, self._prisms.nearest(pos, dx, dy, EPS_T))
         return t.clamp(self.cfg.min_m, self.cfg.max_m)
 
     @classmethod
     def for_world(cls, world, cfg: RangeSensorConfig, device: torch.device | str = "cpu") -> RangeSensor:
         """A sensor for a :class:`cuprl.sim.world.World`."""
         return cls(SceneGeometry.from_world(world), cfg, device)
+
+
+@dataclass(frozen=True)
+class _UprightPrisms:
+    """A scene's obstacles as upright prisms, stacked per kind, for horizontal rays.
+
+    Cylinders: centre (C, 2), radius, z range; boxes: centre (B, 2), the first two columns of the
+    local -> world rotation's upper-left 2x2 block, half extents (B, 2), z range. The tests for a
+    horizontal ray are :func:`~cuprl.sim.geometry.ray_cylinder`'s side test and
+    :func:`~cuprl.sim.geometry.ray_box`'s slab test with the z component of the direction 0.
+    """
+
+    cyl: tuple[Tensor, ...] | None
+    box: tuple[Tensor, ...] | None
+
+    @classmethod
+    def of(cls, geometry: SceneGeometry, device: torch.device) -> _UprightPrisms | None:
+        """The stacks, or None when some obstacle is not an upright box or cylinder (a sphere, a tilt)."""
+        cyl, box = [], []
+        for prim in geometry.primitives:
+            r = prim.rot if prim.rot is not None else ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+            if prim.kind == "sphere" or r[2] != (0.0, 0.0, 1.0) or r[0][2] != 0.0 or r[1][2] != 0.0:
+                return None
+            z_lo, z_hi = prim.z_range
+            x, y, _ = prim.center
+            if prim.kind == "cylinder":
+                cyl.append((x, y, prim.size[0], prim.size[1], prim.center[2]))
+            else:
+                box.append((x, y, r[0][0], r[1][0], r[0][1], r[1][1], prim.size[0], prim.size[1], z_lo, z_hi))
+
+        def stack(rows):
+            return (
+                tuple(torch.tensor(col, dtype=torch.float32, device=device) for col in zip(*rows))
+                if rows
+                else None
+            )
+
+        return cls(stack(cyl), stack(box))
+
+    def nearest(self, pos: Tensor, dx: Tensor, dy: Tensor, t_min: float) -> Tensor:
+        """(N, beams) distance to the nearest prism (``BIG`` for none) along the directions (dx, dy, 0)
+        (N, beams) from ``pos`` (N, 3)."""
+        best = torch.full_like(dx, BIG)
+        px, py, pz = (pos[:, i, None, None] for i in range(3))  # (N, 1, 1)
+        dx, dy = dx[..., None], dy[..., None]  # (N, beams, 1): the last axis runs over the prisms
+        if self.cyl is not None:
+            cx, cy, radius, half_length, cz = self.cyl
+            ox, oy = px - cx, py - cy  # (N, 1, C)
+            a = dx * dx + dy * dy
+            b = ox * dx + oy * dy
+            c = ox * ox + oy * oy - radius * radius
+            disc = b * b - a * c
+            t = (-b - torch.sqrt(disc.clamp_min(0.0))) / a
+            rim = half_length * (1.0 + 1e-6)
+            ok = (disc >= 0) & (a > 1e-12) & (t > t_min) & ((pz - cz).abs() <= rim)
+            best = torch.minimum(best, torch.where(ok, t, BIG).amin(-1))
+        if self.box is not None:
+            cx, cy, r00, r10, r01, r11, hx, hy, z_lo, z_hi = self.box
+            wx, wy = px - cx, py - cy  # local = R^T (world - centre)
+            ox, oy = r00 * wx + r10 * wy, r01 * wx + r11 * wy
+            ldx, ldy = r00 * dx + r10 * dy, r01 * dx + r11 * dy
+            t_near = t_far = None
+            for o_i, d_i, h in ((ox, ldx, hx), (oy, ldy, hy)):
+                inv = 1.0 / d_i
+                t1, t2 = (-h - o_i) * inv, (h - o_i) * inv
+                lo, hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
+                t_near = lo if t_near is None else torch.maximum(t_near, lo)
+                t_far = hi if t_far is None else torch.minimum(t_far, hi)
+            ok = (t_near <= t_far) & (t_near > t_min) & (pz > z_lo) & (pz < z_hi)
+            best = torch.minimum(best, torch.where(ok, t_near, BIG).amin(-1))
+        return best
