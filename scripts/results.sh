@@ -3,7 +3,7 @@
 # scenarios of its training world and of the test world (200 episodes each), then `cuprl report`.
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
-# Groups: sac_pool4 sac_pool4_b256 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
+# Groups: sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val
@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-ALL="sac_pool4 sac_pool4_b256 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
+ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val report"
 GROUPS_TO_RUN=("${@:-$ALL}")
@@ -58,6 +58,14 @@ sac_pool4_b256() {  # state sac on pool4 with 4x fewer, 4x larger updates: batch
         train sac pool4 sac_pool4_b256 "$seed" 160000 "${EVERY[@]}" --set agent.batch_size=256 \
             --set schedule.update_ratio=0.0625
         evaluate "$OUT/sac_pool4_b256/seed$seed" pool4
+    done
+}
+
+sac_pool4_b64() {  # sac_pool4 rerun beside sac_pool4_b256 at the same commit: batch 64, 1 update per 4 env steps
+    for seed in 0 1 2; do
+        train sac pool4 sac_pool4_b64 "$seed" 160000 "${EVERY[@]}" --set agent.batch_size=64 \
+            --set schedule.update_ratio=0.25
+        evaluate "$OUT/sac_pool4_b64/seed$seed" pool4
     done
 }
 
