@@ -25,6 +25,9 @@ SEEDS=${SEEDS:-0 1 2}
 # Random obstacle layouts around the training world (issue 15): a new one every 200 env steps, one in
 # five of them the world itself.
 LAYOUTS=(--set env.layouts.enabled=true --set env.layouts.steps_per_layout=200)
+# The cpu preset's state-agent settings until session 5 of 2026-12-17 (batch 64, 1 update per 4 env steps):
+# the groups that ran with them keep them (the preset's state agent now uses batch 256, 1 per 16).
+SAC_B64=(--set agent.batch_size=64 --set schedule.update_ratio=0.25)
 EVERY_4K=(--set schedule.eval_every_steps=4000 --set schedule.checkpoint_every_steps=4000)
 
 train() {  # algo world name seed steps [--set ...]
@@ -49,7 +52,7 @@ evaluate() {  # run_dir world
 }
 
 sac_pool4() {  # state sac (pose + 20 range beams) on pool4: 160 000 steps, three seeds
-    for seed in 0 1 2; do train sac pool4 sac_pool4 "$seed" 160000 "${EVERY[@]}"; done
+    for seed in 0 1 2; do train sac pool4 sac_pool4 "$seed" 160000 "${EVERY[@]}" "${SAC_B64[@]}"; done
     for run in "$OUT"/sac_pool4/seed*; do evaluate "$run" pool4; evaluate "$run" pool4-test; done
 }
 
@@ -63,8 +66,7 @@ sac_pool4_b256() {  # state sac on pool4 with 4x fewer, 4x larger updates: batch
 
 sac_pool4_b64() {  # sac_pool4 rerun beside sac_pool4_b256 at the same commit: batch 64, 1 update per 4 env steps
     for seed in 0 1 2; do
-        train sac pool4 sac_pool4_b64 "$seed" 160000 "${EVERY[@]}" --set agent.batch_size=64 \
-            --set schedule.update_ratio=0.25
+        train sac pool4 sac_pool4_b64 "$seed" 160000 "${EVERY[@]}" "${SAC_B64[@]}"
         evaluate "$OUT/sac_pool4_b64/seed$seed" pool4
     done
 }
@@ -98,13 +100,13 @@ image_empty() {  # the other four image algorithms with the demo's recipe, three
 }
 
 teacher() {  # the state teacher of issue 15: state sac on pool4, seed 0, 160 000 steps
-    train sac pool4 teacher 0 160000 "${EVERY[@]}"
+    train sac pool4 teacher 0 160000 "${EVERY[@]}" "${SAC_B64[@]}"
     evaluate "$OUT/teacher/seed0" pool4
     evaluate "$OUT/teacher/seed0" pool4-test
 }
 
 teacher_wide() {  # a conservative teacher: the same, trained with a 0.8 m collision radius (0.62 m in SPEC)
-    train sac pool4 teacher_wide 0 160000 "${EVERY[@]}" --set env.task.collision_radius_m=0.8
+    train sac pool4 teacher_wide 0 160000 "${EVERY[@]}" "${SAC_B64[@]}" --set env.task.collision_radius_m=0.8
     evaluate "$OUT/teacher_wide/seed0" pool4
     evaluate "$OUT/teacher_wide/seed0" pool4-test
 }
@@ -179,8 +181,8 @@ looks() {  # issue 15 §4: the image runs under random looks and each water pres
 
 teacher_layouts_try1() {  # the first try (3-6 obstacles, 1.4 m gaps, 192 000 steps): SPEC-radius and 0.8 m teachers
     local try1=(--set "env.layouts.obstacles=[3,6]" --set env.layouts.gap_m=1.4)
-    train sac pool4 teacher_layouts_try1 0 192000 "${EVERY[@]}" "${LAYOUTS[@]}" "${try1[@]}"
-    train sac pool4 teacher_layouts_wide_try1 0 192000 "${EVERY[@]}" "${LAYOUTS[@]}" "${try1[@]}" \
+    train sac pool4 teacher_layouts_try1 0 192000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" "${try1[@]}"
+    train sac pool4 teacher_layouts_wide_try1 0 192000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" "${try1[@]}" \
         --set env.task.collision_radius_m=0.8 --set env.layouts.gap_m=1.7
     for run in "$OUT"/teacher_layouts_try1/seed0 "$OUT"/teacher_layouts_wide_try1/seed0; do
         evaluate "$run" pool4
@@ -190,7 +192,7 @@ teacher_layouts_try1() {  # the first try (3-6 obstacles, 1.4 m gaps, 192 000 st
 
 teacher_layouts() {  # state sac on random layouts around pool4 (4-7 obstacles, 1.3 m gaps), 320 000 steps
     for seed in $SEEDS; do
-        train sac pool4 teacher_layouts "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}"
+        train sac pool4 teacher_layouts "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}"
         evaluate "$OUT/teacher_layouts/seed$seed" pool4
         evaluate "$OUT/teacher_layouts/seed$seed" pool4-test
     done
@@ -198,7 +200,7 @@ teacher_layouts() {  # state sac on random layouts around pool4 (4-7 obstacles, 
 
 teacher_layouts_dense() {  # the same on denser layouts: 6-9 obstacles
     for seed in $SEEDS; do
-        train sac pool4 teacher_layouts_dense "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}" \
+        train sac pool4 teacher_layouts_dense "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
             --set "env.layouts.obstacles=[6,9]"
         for world in pool4 pool4-test; do
             evaluate "$OUT/teacher_layouts_dense/seed$seed" "$world"
@@ -218,7 +220,7 @@ distill_layouts() {  # cuprl distilled on the dense random layouts from the dens
 
 teacher_layouts_val() {  # the dense layout teachers, best.pt chosen on 6 held-out validation layouts
     for seed in $SEEDS; do
-        train sac pool4 teacher_layouts_val "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}" \
+        train sac pool4 teacher_layouts_val "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
             --set "env.layouts.obstacles=[6,9]" --set schedule.validation_layouts=6 \
             --set schedule.select_by=validation
         for world in pool4 pool4-test; do

@@ -47,6 +47,19 @@ def test_every_leaf_of_config_json_is_settable_and_no_derived_one_is_written():
     assert again == cfg
 
 
+def test_the_cpu_preset_gives_the_state_agent_its_own_batch_and_update_ratio():
+    from cuprl.train.config import STATE_PRESETS
+
+    state, image = make_config("cpu", algo="sac"), make_config("cpu", algo="cuprl")
+    assert (state.agent.batch_size, state.schedule.update_ratio) == (256, 0.0625)
+    assert (image.agent.batch_size, image.schedule.update_ratio) == (64, 0.25)
+    # --set still wins, and "algo" given as a --set item selects the state settings too.
+    cfg = make_config("cpu", ["agent.batch_size=64"], algo="sac")
+    assert (cfg.agent.batch_size, cfg.schedule.update_ratio) == (64, 0.0625)
+    assert make_config("cpu", ["algo=sac"]).agent.batch_size == 256
+    assert "tiny" not in STATE_PRESETS and make_config("tiny", algo="sac").agent.batch_size == 64
+
+
 def test_dotted_set_reaches_nested_leaves():
     cfg = make_config(
         "tiny",

@@ -8,7 +8,10 @@ not what is tested: at these budgets a policy that reached every goal can collid
 thousand steps later (measured: sac seed 0 at 12 000 steps without evaluations, 0 of 6 per scenario, seed
 1 6 of 6). Measured on the project's 2-core CPU with other jobs running (docs/results.md):
 
-- state ``sac``, 12 000 steps (~1.5-2 min): 100 % in both scenarios at 6000-8000 steps (seed 0);
+- state ``sac`` (the preset's state settings: batch 256, one update per 16 env steps), 24 000 steps
+  (~1 min): the training evaluations first reached 4 of 4 in both scenarios at 12 000 / 18 000 / 8000
+  steps for seeds 0 / 1 / 2, and their best checkpoints 16 of 16 in both (seed 1 failed at 12 000
+  steps, too few updates at this ratio);
 - ``cuprl`` (RGB + pose), 12 000 steps (the demo's, ~5-7 min): 100 % in both at 12 000 (seed 0).
 
 The bounds asserted leave room for other seeds and machines: sac >= 80 %, cuprl >= 50 % per scenario.
@@ -48,10 +51,10 @@ def _scenario_success(run_dir) -> dict[str, float]:
 def test_cpu_sac_reaches_the_goal_in_both_scenarios_of_empty(tmp_path):
     cfg = make_config(
         "cpu",
-        ["schedule.eval_every_steps=2000", "schedule.checkpoint_every_steps=12000"],
+        ["schedule.eval_every_steps=2000", "schedule.checkpoint_every_steps=24000"],
         algo="sac",
         world="empty",
-        steps=12_000,
+        steps=24_000,
         seed=0,
         device="cpu",
     )

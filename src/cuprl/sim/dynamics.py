@@ -20,9 +20,10 @@ The body only yaws (no roll/pitch state), so body axes are the world axes rotate
 frame ENU, z up, water surface at z = 0; SI units; float32 tensors with a leading batch dimension N.
 One :func:`step` advances a control period in ``round(ctrl_dt_s / sim_dt_s)`` substeps: of semi-implicit
 Euler for ``hydrone``; for ``kinematic`` each substep is exact, and the period's substeps are evaluated
-in closed form at once (:func:`_kinematic_period`, equal to the substep loop to rounding). Drag is integrated linearly-implicitly (``|v_rel|`` from the old step), so its per-substep decay
-factor ``1 / (1 + dt c |v_rel| / m_eff)`` lies in (0, 1] at any speed: water drag (~800x air) cannot
-make the integrator overshoot, even for a body entering the water fast.
+in closed form at once (:func:`_kinematic_period`, equal to the substep loop to rounding). Drag is
+integrated linearly-implicitly (``|v_rel|`` from the old step), so its per-substep decay
+``1 / (1 + dt c |v_rel| / m_eff)`` lies in (0, 1] at any speed: water drag (~800x air) cannot make the
+integrator overshoot, even for a body entering the water fast.
 """
 
 from __future__ import annotations

@@ -438,6 +438,18 @@ PRESETS["cpu"] = {
 """Partial trees. ``paper``: the SPEC defaults (kinematic dynamics, 100 px). ``tiny``: small images and
 networks for CPU demos and tests. ``cpu``: what learns fastest per wall-clock minute on a 2-core CPU."""
 
+STATE_PRESETS: dict[str, dict[str, Any]] = {
+    "cpu": {
+        # The state agent's small MLP update costs little more at batch 256 than at 64 (its time is
+        # per-op overhead, docs/benchmarks.md): 4x fewer, 4x larger updates, the same samples per env
+        # step, learn pool4 in ~2 min of training instead of ~10 (docs/results.md, 3 seeds each). The
+        # image agents' convolutions cost per sample, and their students learned less so: they keep 64.
+        "agent": {"batch_size": 256},
+        "schedule": {"update_ratio": 0.0625},
+    },
+}
+"""What a preset sets differently for the state agent (``sac``), over :data:`PRESETS` (before ``--set``)."""
+
 
 def parse_value(text: str) -> Any:
     """A ``--set`` value: JSON (numbers, true/false, null, quoted strings, lists), else the raw string."""
@@ -621,7 +633,8 @@ def _from_format_1(flat: Mapping[str, Any]) -> dict[str, Any]:
 def make_config(
     preset: str = "paper", overrides: Mapping[str, Any] | Sequence[str] = (), **fields: Any
 ) -> RunConfig:
-    """A :class:`RunConfig` from a preset, then ``fields``, then ``overrides``.
+    """A :class:`RunConfig` from a preset (with :data:`STATE_PRESETS` for the state agent), then
+    ``fields``, then ``overrides``.
 
     Args:
         preset: a name of :data:`PRESETS`.
@@ -652,7 +665,13 @@ def make_config(
             raise ConfigError(
                 f"make_config: unknown field {key!r}; give algo, seed, device, world, steps or num_envs"
             )
-    for key, value in _pairs(overrides).items():
+    from cuprl.agents.config import ALGORITHMS
+
+    pairs = _pairs(overrides)
+    algo = pairs.get("algo", data.get("algo", RunConfig.__dataclass_fields__["algo"].default))
+    if preset in STATE_PRESETS and ALGORITHMS.get(algo, {}).get("policy_input") == "state":
+        data = _merge(data, STATE_PRESETS[preset])
+    for key, value in pairs.items():
         path = check_key(key)
         node: Any = value
         for name in reversed(path):
