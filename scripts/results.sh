@@ -7,7 +7,7 @@
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256 distill_wide_96k
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
-#         distill_layouts teacher_layouts_val
+#         distill_layouts teacher_layouts_val distill_layouts_val
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core.
 set -euo pipefail
@@ -17,7 +17,8 @@ OUT=${1:-out/results}
 shift || true
 ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 distill_wide_96k priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
-ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val report"
+ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
+ALL+=" distill_layouts_val report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -235,6 +236,17 @@ teacher_layouts_val() {  # the dense layout teachers, best.pt chosen on 6 held-o
             evaluate "$OUT/teacher_layouts_val/seed$seed" "$world"
             evaluate_last "$OUT/teacher_layouts_val/seed$seed" "$world"
         done
+    done
+}
+
+distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
+    # their best.pt chosen on 4 validation layouts
+    for seed in $SEEDS; do
+        train cuprl pool4 distill_layouts_val "$seed" 48000 \
+            --teacher "$(realpath "$OUT")/teacher_layouts_val/seed0" "${LAYOUTS[@]}" --set "env.layouts.obstacles=[6,9]" \
+            --set schedule.validation_layouts=4 --set schedule.select_by=validation
+        evaluate "$OUT/distill_layouts_val/seed$seed" pool4
+        evaluate "$OUT/distill_layouts_val/seed$seed" pool4-test
     done
 }
 
