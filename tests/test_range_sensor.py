@@ -338,8 +338,9 @@ def test_sac_scales_ranges_into_the_unit_interval_and_checks_their_length():
     world=st.sampled_from(["pool4", "pool4-test", "maze", "maze-test"]),
 )
 def test_the_upright_prism_path_reads_what_the_general_ray_search_reads(seed, index, world):
-    """Every shipped world and random layout (yawed boxes, cylinders) is upright: the batched 2-D path
-    must agree with the camera's general 3-D search, beam for beam."""
+    """The pool worlds and every random layout (yawed boxes, cylinders) are upright: the batched 2-D path
+    must agree with the camera's general 3-D search, beam for beam. The mazes' horizontal beams are not:
+    they take the general search."""
     from cuprl.sim.layouts import LayoutConfig, random_layout
 
     base = load_world(world)
@@ -347,6 +348,9 @@ def test_the_upright_prism_path_reads_what_the_general_ray_search_reads(seed, in
         random_layout(base, LayoutConfig(enabled=True, base_fraction=0.25), seed, index) if index else base
     )
     sensor = RangeSensor(SceneGeometry.from_world(scene), RangeSensorConfig(beams=36, fov_deg=360.0))
+    if scene is base and world.startswith("maze"):  # index 0, or a layout that is the base itself
+        assert sensor._prisms is None
+        return
     assert sensor._prisms is not None
     g = torch.Generator().manual_seed(seed)
     hw = scene.arena.half_width_m - 0.3

@@ -20,7 +20,8 @@ walls a beam sees nothing and reads ``max_m``.
 The rays reuse :meth:`cuprl.sim.geometry.SceneGeometry.nearest`, the camera's search; the sensor stays
 level when the camera pitches (the body has no pitch state: the vehicle flies level). When every
 obstacle is an upright prism — a box turned about z only, or a cylinder with a vertical axis, as in
-every shipped world and every random layout — the beams are cast against all of them in one batch of
+``empty``, ``pool4``, ``pool4-test`` and every random layout (the mazes' horizontal beams are not) — the
+beams are cast against all of them in one batch of
 tensor ops instead (:class:`_UprightPrisms`: a horizontal ray meets an upright prism in its 2-D outline,
 when the sensor's height lies within the prism's); the two agree to float rounding (tests). The same
 code runs on CPU and CUDA and has no host synchronisation.
