@@ -442,8 +442,9 @@ STATE_PRESETS: dict[str, dict[str, Any]] = {
     "cpu": {
         # The state agent's small MLP update costs little more at batch 256 than at 64 (its time is
         # per-op overhead, docs/benchmarks.md): 4x fewer, 4x larger updates, the same samples per env
-        # step, learn pool4 in ~2 min of training instead of ~10 (docs/results.md, 3 seeds each). The
-        # image agents' convolutions cost per sample, and their students learned less so: they keep 64.
+        # step, run ~1.6x the env steps per second and reached pool4's goals in as many wall-clock
+        # minutes (~2; 3 seeds each, docs/results.md), needing more env steps. The image agents'
+        # convolutions cost per sample, and their students learned less so: they keep 64 and 0.25.
         "agent": {"batch_size": 256},
         "schedule": {"update_ratio": 0.0625},
     },
