@@ -4,7 +4,7 @@
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
 # Groups: sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
-#         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256 distill_wide_96k
+#         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val
@@ -16,7 +16,7 @@ bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
 ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
-ALL+=" distill_wide_pool4 distill_wide_b256 distill_wide_96k priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
+ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val report"
 GROUPS_TO_RUN=("${@:-$ALL}")
@@ -126,13 +126,6 @@ distill_wide_b256() {  # the same students with 4x fewer, 4x larger updates (bat
         train cuprl pool4 distill_wide_b256 "$seed" 48000 --teacher "$(realpath "$OUT")/teacher_wide/seed0" \
             --set agent.batch_size=256 --set schedule.update_ratio=0.0625
         evaluate "$OUT/distill_wide_b256/seed$seed" pool4
-    done
-}
-
-distill_wide_96k() {  # the conservative teacher's students trained twice as long (96 000 steps)
-    for seed in 0 1 2; do
-        train cuprl pool4 distill_wide_96k "$seed" 96000 --teacher "$(realpath "$OUT")/teacher_wide/seed0"
-        evaluate "$OUT/distill_wide_96k/seed$seed" pool4
     done
 }
 
