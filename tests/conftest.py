@@ -25,12 +25,12 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
-CPU_CUPRL_STEPS = 12_000
+CPU_CUPRL_STEPS = 16_000
 
 
 @pytest.fixture(scope="session")
 def cpu_cuprl_run(tmp_path_factory):
-    """A run directory: ``cuprl``, ``cpu`` preset, ``empty``, 12 000 steps (the demo's), seed 0, one torch
+    """A run directory: ``cuprl``, ``cpu`` preset, ``empty``, 16 000 steps (the demo's), seed 0, one torch
     thread, evaluations (with the scenarios) every 4000 steps as the preset does (about 4-7 min on 2
     cores). Trained once per session for the learning test and the ROS closed loop."""
     from cuprl.train import make_config, train

@@ -10,7 +10,7 @@ What it writes under ``--out`` (default ``out/demo/``), in order::
     demo.json                   what the demo owns in ``--out`` (a rerun replaces it) and its numbers
 
 The ``cpu`` preset learns in minutes on a CPU (32 px images, small networks, 16 envs, 3-step returns,
-one update per 4 env steps; see docs/results.md); 12 000 steps are far from the paper's ~800 000, and
+one update per 4 env steps; see docs/results.md); 16 000 steps are far from the paper's ~800 000, and
 the report says what was measured, nothing more.
 
 :class:`ScriptedPilot` sees only what an agent sees: the pose vector ``[d_t, yaw error, pitch to goal,
@@ -163,11 +163,12 @@ class PilotPolicy:
 WORLD = "empty"
 """The demo's training and test world: the arena alone, where a few thousand steps can show something."""
 PRESET = "cpu"
-DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 12_000, 20
-"""12 000 steps: by then the ``cpu`` preset's ``cuprl`` reached the goal in every scenario episode of its
-training evaluations on ``empty`` (seeds and times in docs/results.md)."""
+DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 16_000, 20
+"""16 000 steps: with them the ``cpu`` preset's ``cuprl`` reached the goal in every scenario episode of
+50 for seeds 0, 1 and 2 on ``empty``; with 12 000 (the demo's until session 5 of 2026-12-17) seed 0 timed
+out in every air-water one after a change of the simulator's float rounding (docs/results.md)."""
 DEMO_SETS = ("schedule.eval_every_steps=4000", "schedule.checkpoint_every_steps=4000")
-"""Three evaluations in 12 000 steps, so that ``best.pt`` has a choice (the cpu preset evaluates every
+"""Four evaluations in 16 000 steps, so that ``best.pt`` has a choice (the cpu preset evaluates every
 8000)."""
 OWNED, MANIFEST = ("run", "baseline", "report"), "demo.json"
 """The entries of ``--out`` the demo writes; a rerun replaces those its ``demo.json`` lists."""
