@@ -21,10 +21,9 @@ The rays reuse :meth:`cuprl.sim.geometry.SceneGeometry.nearest`, the camera's se
 level when the camera pitches (the body has no pitch state: the vehicle flies level). When every
 obstacle is an upright prism — a box turned about z only, or a cylinder with a vertical axis, as in
 ``empty``, ``pool4``, ``pool4-test`` and every random layout (the mazes' horizontal beams are not) — the
-beams are cast against all of them in one batch of
-tensor ops instead (:class:`_UprightPrisms`: a horizontal ray meets an upright prism in its 2-D outline,
-when the sensor's height lies within the prism's); the two agree to float rounding (tests). The same
-code runs on CPU and CUDA and has no host synchronisation.
+beams are cast against every prism of a kind at once, with the same ray tests
+(:class:`_UprightPrisms`), instead of one primitive at a time; the two agree to float rounding (tests).
+The same code runs on CPU and CUDA and has no host synchronisation.
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ import torch
 from torch import Tensor
 
 from cuprl.errors import ConfigError
-from cuprl.sim.geometry import BIG, EPS_T, SceneGeometry
+from cuprl.sim.geometry import BIG, EPS_T, SceneGeometry, ray_box, ray_cylinder
 
 
 @dataclass(frozen=True)
@@ -143,12 +142,12 @@ class RangeSensor:
 
 @dataclass(frozen=True)
 class _UprightPrisms:
-    """A scene's obstacles as upright prisms, stacked per kind, for horizontal rays.
+    """A scene's obstacles as upright prisms, their parameters stacked per kind, for horizontal rays.
 
-    Cylinders: centre (C, 2), radius, z range; boxes: centre (B, 2), the first two columns of the
-    local -> world rotation's upper-left 2x2 block, half extents (B, 2), z range. The tests for a
-    horizontal ray are :func:`~cuprl.sim.geometry.ray_cylinder`'s side test and
-    :func:`~cuprl.sim.geometry.ray_box`'s slab test with the z component of the direction 0.
+    Cylinders: centre (C, 3), radius, half length; boxes: centre (B, 3), the upper-left 2x2 block of the
+    local -> world rotation, half extents (B, 3). The ray tests are the general search's own
+    (:func:`~cuprl.sim.geometry.ray_cylinder`, :func:`~cuprl.sim.geometry.ray_box`), given every prism
+    of a kind at once along a last axis.
     """
 
     cyl: tuple[Tensor, ...] | None
@@ -162,12 +161,10 @@ class _UprightPrisms:
             r = prim.rot if prim.rot is not None else ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
             if prim.kind == "sphere" or r[2] != (0.0, 0.0, 1.0) or r[0][2] != 0.0 or r[1][2] != 0.0:
                 return None
-            z_lo, z_hi = prim.z_range
-            x, y, _ = prim.center
             if prim.kind == "cylinder":
-                cyl.append((x, y, prim.size[0], prim.size[1], prim.center[2]))
+                cyl.append((*prim.center, prim.size[0], prim.size[1]))
             else:
-                box.append((x, y, r[0][0], r[1][0], r[0][1], r[1][1], prim.size[0], prim.size[1], z_lo, z_hi))
+                box.append((*prim.center, r[0][0], r[1][0], r[0][1], r[1][1], *prim.size))
 
         def stack(rows):
             return (
@@ -184,29 +181,15 @@ class _UprightPrisms:
         best = torch.full_like(dx, BIG)
         px, py, pz = (pos[:, i, None, None] for i in range(3))  # (N, 1, 1)
         dx, dy = dx[..., None], dy[..., None]  # (N, beams, 1): the last axis runs over the prisms
+        dz = torch.zeros_like(dx)
         if self.cyl is not None:
-            cx, cy, radius, half_length, cz = self.cyl
-            ox, oy = px - cx, py - cy  # (N, 1, C)
-            a = dx * dx + dy * dy
-            b = ox * dx + oy * dy
-            c = ox * ox + oy * oy - radius * radius
-            disc = b * b - a * c
-            t = (-b - torch.sqrt(disc.clamp_min(0.0))) / a
-            rim = half_length * (1.0 + 1e-6)
-            ok = (disc >= 0) & (a > 1e-12) & (t > t_min) & ((pz - cz).abs() <= rim)
-            best = torch.minimum(best, torch.where(ok, t, BIG).amin(-1))
+            cx, cy, cz, radius, half_length = self.cyl  # upright: the local frame is the world's, shifted
+            t, _ = ray_cylinder((px - cx, py - cy, pz - cz), (dx, dy, dz), radius, half_length, t_min)
+            best = torch.minimum(best, t.amin(-1))
         if self.box is not None:
-            cx, cy, r00, r10, r01, r11, hx, hy, z_lo, z_hi = self.box
-            wx, wy = px - cx, py - cy  # local = R^T (world - centre)
-            ox, oy = r00 * wx + r10 * wy, r01 * wx + r11 * wy
-            ldx, ldy = r00 * dx + r10 * dy, r01 * dx + r11 * dy
-            t_near = t_far = None
-            for o_i, d_i, h in ((ox, ldx, hx), (oy, ldy, hy)):
-                inv = 1.0 / d_i
-                t1, t2 = (-h - o_i) * inv, (h - o_i) * inv
-                lo, hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
-                t_near = lo if t_near is None else torch.maximum(t_near, lo)
-                t_far = hi if t_far is None else torch.minimum(t_far, hi)
-            ok = (t_near <= t_far) & (t_near > t_min) & (pz > z_lo) & (pz < z_hi)
-            best = torch.minimum(best, torch.where(ok, t_near, BIG).amin(-1))
+            cx, cy, cz, r00, r10, r01, r11, hx, hy, hz = self.box
+            wx, wy = px - cx, py - cy  # local = R^T (world - centre); R turns about z only
+            local = (r00 * wx + r10 * wy, r01 * wx + r11 * wy, pz - cz)
+            t, _ = ray_box(local, (r00 * dx + r10 * dy, r01 * dx + r11 * dy, dz), (hx, hy, hz), t_min)
+            best = torch.minimum(best, t.amin(-1))
         return best
