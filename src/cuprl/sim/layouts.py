@@ -146,8 +146,8 @@ def random_layout(
     if gen.random() < cfg.base_fraction:
         return base
     last_error = None
+    keep = base.scenarios if keep_scenarios else {}
     for _ in range(_LAYOUT_TRIES):
-        keep = base.scenarios if keep_scenarios else {}
         world = _draw(base, cfg, gen, looks, f"{base.name}~layout{index}", keep)
         if len(world.obstacles) < cfg.obstacles[0]:  # the arena filled up before the fewest fitted
             last_error = f"only {len(world.obstacles)} of at least {cfg.obstacles[0]} obstacles fitted"

@@ -326,22 +326,24 @@ class _Run:
             "eval/collision": float((ep["outcome"] == "collision").mean()),
             "eval/length": float(ep["steps"].mean()),
         }
+
+        def rates(env) -> tuple[float, float]:  # one episode per row: (success, collision) fractions
+            outcome = run_episodes(env, policy, env.num_envs, seed, max_steps)[0]["outcome"]
+            return float((outcome == "success").mean()), float((outcome == "collision").mean())
+
         for name, env in self.scenario_envs.items():
-            ep, _ = run_episodes(env, policy, env.num_envs, seed, max_steps)
-            out[f"eval/{name}_success"] = float((ep["outcome"] == "success").mean())
-            out[f"eval/{name}_collision"] = float((ep["outcome"] == "collision").mean())
+            out[f"eval/{name}_success"], out[f"eval/{name}_collision"] = rates(env)
         if self.validation:
-            success: dict[str, list[float]] = {name: [] for name in self.validation_envs}
-            collision = []
+            per_layout = {name: [] for name in self.validation_envs}
             for world in self.validation:
                 for name, env in self.validation_envs.items():
                     env.use_world(world)
-                    ep, _ = run_episodes(env, policy, env.num_envs, seed, max_steps)
-                    success[name].append(float((ep["outcome"] == "success").mean()))
-                    collision.append(float((ep["outcome"] == "collision").mean()))
-            for name, rates in success.items():
-                out[f"eval/validation_{name}_success"] = float(np.mean(rates))
-            out["eval/validation_collision"] = float(np.mean(collision))
+                    per_layout[name].append(rates(env))
+            for name, pairs in per_layout.items():
+                out[f"eval/validation_{name}_success"] = float(np.mean([p[0] for p in pairs]))
+            out["eval/validation_collision"] = float(
+                np.mean([p[1] for pairs in per_layout.values() for p in pairs])
+            )
         return out
 
     # ------------------------------------------------------------------ logs and checkpoints
