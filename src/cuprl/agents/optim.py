@@ -1,10 +1,11 @@
 """The agents' optimizer: PyTorch's fused Adam without its per-step Python bookkeeping.
 
 At the ``cpu`` preset one ``sac`` update steps three optimizers of a few small tensors each. There,
-``torch.optim.Adam(fused=True).step`` spends ~0.3 ms per call regrouping its tensors by device and dtype
-and checking its options before the one fused kernel runs, and ``zero_grad`` ~0.06 ms; together ~20 %
-of the update (``cuprl bench train``). :class:`FastAdam` is that optimizer — same state, same
-``state_dict``, the same kernel — with the lists it hands the kernel kept between steps.
+``torch.optim.Adam(fused=True).step`` regroups its tensors by device and dtype and checks its options
+before the one fused kernel runs: a step of the actor's six tensors took 118 µs against 86 µs for
+:class:`FastAdam`, and the scalar temperature's 108 against 52 µs (one thread, with another job on the
+machine; without the profiler, which inflates both). :class:`FastAdam` is that optimizer — same state,
+same ``state_dict``, the same kernel — with the lists it hands the kernel kept between steps.
 """
 
 from __future__ import annotations

@@ -257,7 +257,8 @@ class Agent:
         cfg = self.cfg
         # Fused Adam: one kernel per step instead of ~10 memory-bound passes per tensor (4x faster on CPU
         # for the ~9 M parameters of the paper config, where the for-loop Adam costs ~0.25 encoder passes),
-        # with its per-step Python bookkeeping done once (FastAdam: ~20 % of a small `sac` update).
+        # with its per-step Python bookkeeping done once (FastAdam: ~30-55 us less per step at the `cpu`
+        # preset's sizes).
         adam = FastAdam if self.device.type in ("cpu", "cuda") else torch.optim.Adam
         self.log_alpha = torch.tensor(math.log(cfg.init_temperature), device=self.device, requires_grad=True)
         self.actor_opt = adam(self.actor.parameters(), cfg.actor_lr, betas=(cfg.actor_beta1, 0.999))
