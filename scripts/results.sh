@@ -7,7 +7,7 @@
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
-#         distill_layouts teacher_layouts_val distill_layouts_val
+#         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core.
 set -euo pipefail
@@ -18,7 +18,7 @@ shift || true
 ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
-ALL+=" distill_layouts_val report"
+ALL+=" distill_layouts_val teacher_layouts_both report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -228,6 +228,19 @@ teacher_layouts_val() {  # the dense layout teachers, best.pt chosen on 6 held-o
         for world in pool4 pool4-test; do
             evaluate "$OUT/teacher_layouts_val/seed$seed" "$world"
             evaluate_last "$OUT/teacher_layouts_val/seed$seed" "$world"
+        done
+    done
+}
+
+teacher_layouts_both() {  # teacher_layouts_val with 12 validation layouts, best.pt by the mean of the pool4
+    # scenarios' and the validation layouts' success (its seed 2's validation-only pick hovered on pool4)
+    for seed in $SEEDS; do
+        train sac pool4 teacher_layouts_both "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
+            --set "env.layouts.obstacles=[6,9]" --set schedule.validation_layouts=12 \
+            --set schedule.select_by=both
+        for world in pool4 pool4-test; do
+            evaluate "$OUT/teacher_layouts_both/seed$seed" "$world"
+            evaluate_last "$OUT/teacher_layouts_both/seed$seed" "$world"
         done
     done
 }
