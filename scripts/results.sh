@@ -3,19 +3,22 @@
 # scenarios of its training world and of the test world (200 episodes each), then `cuprl report`.
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
-# Groups: sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty (issue 12);
+# Groups: sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty image_pool4
+#         (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both
 #         (issue 15); report
-# SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core.
+# SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
+# ALGOS="curl curl-depth" only those algorithms of image_pool4.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty teacher teacher_wide distill_pool4"
+ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty image_pool4 teacher"
+ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both report"
@@ -24,6 +27,7 @@ CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
        --set schedule.checkpoint_every_steps=16000)
 SEEDS=${SEEDS:-0 1 2}
+ALGOS=${ALGOS:-depth-cuprl curl-depth curl sac-cnn-prio}
 # Random obstacle layouts around the training world (issue 15): a new one every 200 env steps, one in
 # five of them the world itself.
 LAYOUTS=(--set env.layouts.enabled=true --set env.layouts.steps_per_layout=200)
@@ -97,6 +101,17 @@ image_empty() {  # the other four image algorithms with the demo's recipe, three
         for seed in 0 1 2; do
             train "$algo" empty "${algo}_empty" "$seed" 12000 "${EVERY_4K[@]}"
             evaluate "$OUT/${algo}_empty/seed$seed" empty
+        done
+    done
+}
+
+image_pool4() {  # the other four image algorithms on pool4 with the cpu preset, 48 000 steps (the distilled
+    # students' budget), three seeds each
+    for algo in $ALGOS; do
+        for seed in $SEEDS; do
+            train "$algo" pool4 "${algo}_pool4" "$seed" 48000
+            evaluate "$OUT/${algo}_pool4/seed$seed" pool4
+            evaluate "$OUT/${algo}_pool4/seed$seed" pool4-test
         done
     done
 }
