@@ -8,7 +8,7 @@
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
-#         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both
+#         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # ALGOS="curl curl-depth" only those algorithms of image_pool4.
@@ -21,7 +21,7 @@ ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_em
 ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
-ALL+=" distill_layouts_val teacher_layouts_both report"
+ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -34,6 +34,8 @@ LAYOUTS=(--set env.layouts.enabled=true --set env.layouts.steps_per_layout=200)
 # The cpu preset's state-agent settings until session 5 of 2026-12-17 (batch 64, 1 update per 4 env steps):
 # the groups that ran with them keep them (the preset's state agent now uses batch 256, 1 per 16).
 SAC_B64=(--set agent.batch_size=64 --set schedule.update_ratio=0.25)
+# The range sensor's 20 beams over the camera's horizontal field of view (77 deg) instead of 270 deg.
+FOV=(--set env.range_sensor.fov_deg=77)
 EVERY_4K=(--set schedule.eval_every_steps=4000 --set schedule.checkpoint_every_steps=4000)
 
 train() {  # algo world name seed steps [--set ...]
@@ -126,6 +128,20 @@ teacher_wide() {  # a conservative teacher: the same, trained with a 0.8 m colli
     train sac pool4 teacher_wide 0 160000 "${EVERY[@]}" "${SAC_B64[@]}" --set env.task.collision_radius_m=0.8
     evaluate "$OUT/teacher_wide/seed0" pool4
     evaluate "$OUT/teacher_wide/seed0" pool4-test
+}
+
+teacher_fov() {  # the conservative teacher seeing only what the camera sees: its beams over 77 deg (FOV)
+    train sac pool4 teacher_fov 0 160000 "${EVERY[@]}" "${SAC_B64[@]}" --set env.task.collision_radius_m=0.8 "${FOV[@]}"
+    evaluate "$OUT/teacher_fov/seed0" pool4
+    evaluate "$OUT/teacher_fov/seed0" pool4-test
+}
+
+distill_fov_pool4() {  # cuprl distilled from teacher_fov, three seeds (the students' envs cast the teacher's beams)
+    for seed in $SEEDS; do
+        train cuprl pool4 distill_fov_pool4 "$seed" 48000 --teacher "$(realpath "$OUT")/teacher_fov/seed0" "${FOV[@]}"
+        evaluate "$OUT/distill_fov_pool4/seed$seed" pool4
+        evaluate "$OUT/distill_fov_pool4/seed$seed" pool4-test
+    done
 }
 
 distill_wide_pool4() {  # cuprl distilled from the conservative teacher, three seeds
