@@ -208,6 +208,11 @@ def test_teacher_config_errors(teacher_run):
     with pytest.raises(ConfigError, match="env.task.pose"):
         ref9 = make_config("tiny", {**TINY, "env.task.pose": "ref9"}, algo="cuprl", world="pool4")
         Teacher(student.teacher, ref9, torch.device("cpu"))
+    with pytest.raises(ConfigError, match="env.range_sensor.elevations_deg"):
+        rows = make_config(
+            "tiny", {**TINY, "env.range_sensor.elevations_deg": [-20.0, 0.0]}, algo="cuprl", world="pool4"
+        )
+        Teacher(student.teacher, rows, torch.device("cpu"))
     with pytest.raises(CheckpointError):
         Teacher(TeacherConfig(run=str(teacher_run.parent / "none")), student, torch.device("cpu"))
 

@@ -1,7 +1,8 @@
 """The 20-beam range sensor and the state-only observation of the ``sac`` baseline.
 
 The sensor against closed forms (walls of the empty arena for every beam, a cylinder, a rotated box,
-clipping, the beam order), batched against single rows; the simulator and env with the sensor on and the
+clipping, the beam order; tilted rows of beams against walls, floor, sky and overhead obstacles),
+batched against single rows; the simulator and env with the sensor on and the
 camera off (the env checker, the spaces, conflicting options); the replay storing ``ranges`` against the
 env's own observations; and ``sac`` updates on batches from that replay.
 """
@@ -58,6 +59,7 @@ def wall_distance(x: float, y: float, heading: float) -> float:
 def test_default_config_is_the_ref_code_laser():
     cfg = RangeSensorConfig()
     assert (cfg.beams, cfg.fov_deg, cfg.min_m, cfg.max_m, cfg.enabled) == (20, 270.0, 0.5, 10.0, False)
+    assert cfg.elevations_deg == (0.0,) and cfg.readings == 20
 
 
 def test_beams_span_the_fov_from_right_to_left_centred_on_the_heading():
@@ -79,6 +81,10 @@ def test_beams_span_the_fov_from_right_to_left_centred_on_the_heading():
         ({"min_m": 3.0, "max_m": 2.0}, "min_m"),
         ({"max_m": float("inf")}, "max_m"),
         ({"enabled": 1}, "enabled"),
+        ({"elevations_deg": ()}, "elevations_deg"),
+        ({"elevations_deg": (0.0, 95.0)}, "elevations_deg"),
+        ({"elevations_deg": ("up",)}, "elevations_deg"),
+        ({"elevations_deg": 10.0}, "elevations_deg"),
     ],
 )
 def test_bad_sensor_settings_are_config_errors(changes, match):
@@ -147,6 +153,60 @@ def test_the_water_surface_is_not_an_obstacle():
         above, below = read(s, 0.3, -0.2, 0.05, yaw), read(s, 0.3, -0.2, -0.05, yaw)
         np.testing.assert_array_equal(above, below)
         np.testing.assert_array_equal(above, read(s, 0.3, -0.2, 1.5, yaw))  # pillars span every height
+
+
+# ---------------------------------------------------------------------- rows of tilted beams
+ARENA = load_world("empty").arena
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x=st.floats(-4.3, 4.3),
+    y=st.floats(-4.3, 4.3),
+    z=st.floats(-1.2, 5.0),
+    yaw=st.floats(-math.pi, math.pi),
+    rows=st.lists(st.floats(-90.0, 90.0), min_size=1, max_size=4),
+)
+def test_tilted_rows_read_the_empty_arenas_walls_floor_and_sky_along_their_slope(x, y, z, yaw, rows):
+    s = sensor(beams=7, fov_deg=180.0, elevations_deg=rows)
+    expected = []
+    for e in map(math.radians, rows):
+        for a in (-math.pi / 2 + i * math.pi / 6 for i in range(7)):
+            t_wall = wall_distance(x, y, yaw + a) / math.cos(e) if math.cos(e) > 1e-6 else math.inf
+            if z + t_wall * math.sin(e) > ARENA.wall_top_z_m:  # over the wall: the sky
+                t_wall = math.inf
+            t_floor = (ARENA.floor_z_m - z) / math.sin(e) if math.sin(e) < -1e-6 else math.inf
+            expected.append(min(max(min(t_wall, t_floor), 0.5), 10.0))
+    got = read(s, x, y, z, yaw)
+    assert got.shape == (7 * len(rows),)
+    np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-4)
+
+
+def test_a_level_row_among_tilted_ones_reads_what_the_planar_sensor_reads():
+    g = torch.Generator().manual_seed(1)
+    pos = (torch.rand(9, 3, generator=g) * 2 - 1) * torch.tensor([4.0, 4.0, 2.0]) + torch.tensor([0, 0, 1.0])
+    yaw = (torch.rand(9, generator=g) * 2 - 1) * math.pi
+    for world in ("pool4", "maze"):  # the upright-prism path and the general search
+        rows = sensor(world, elevations_deg=(-20.0, 0.0, 15.0)).read(pos, yaw)
+        assert rows.shape == (9, 60)
+        torch.testing.assert_close(rows[:, 20:40], sensor(world).read(pos, yaw), rtol=0, atol=0)
+
+
+def test_a_row_tilted_up_sees_an_overhead_obstacle_the_level_row_passes_under():
+    # From (0, 0, 1) facing +x at 45 deg up, the ray meets z = 2.8 after 1.8 m in x and in z.
+    overhead = sensor("empty", Box((2.0, 0.0, 3.0), (0.5, 0.5, 0.2)), beams=1, elevations_deg=(0.0, 45.0))
+    level, up = read(overhead, 0.0, 0.0, 1.0, 0.0)
+    assert overhead._prisms is not None  # an upright box: the batched path
+    assert level == pytest.approx(HALF_WIDTH, abs=1e-5)
+    assert up == pytest.approx(1.8 * math.sqrt(2.0), abs=1e-5)
+    # A horizontal pole (axis along y) whose axis the 45 deg ray crosses at (2, 0, 3): the entry is its
+    # radius before the crossing. Not upright: the general search.
+    horizontal = Cylinder((2.0, 0.0, 3.0), 0.3, 3.0, (math.pi / 2, 0.0, 0.0))
+    pole = sensor("empty", horizontal, beams=1, elevations_deg=(0.0, 45.0))
+    level, up = read(pole, 0.0, 0.0, 1.0, 0.0)
+    assert pole._prisms is None
+    assert level == pytest.approx(HALF_WIDTH, abs=1e-5)
+    assert up == pytest.approx(2.0 * math.sqrt(2.0) - 0.3, abs=1e-5)
 
 
 def test_batched_reading_equals_each_row_alone_and_repeats():
@@ -323,6 +383,18 @@ def test_sac_acts_and_updates_on_batches_from_the_state_only_env():
     assert any(not torch.equal(a, b) for a, b in zip(before, agent.critic.parameters()))
 
 
+def test_sac_reads_every_row_of_a_tilted_sensor(tmp_path):
+    from cuprl.train import make_config, train
+
+    rows = {"env.range_sensor.elevations_deg": [-30.0, 0.0, 30.0], "env.range_sensor.beams": 8}
+    cfg = make_config("tiny", rows, algo="sac", world="maze", steps=48, seed=0, device="cpu")
+    assert cfg.agent.range_beams == 24 and cfg.env.range_sensor.readings == 24
+    env = HUAUVNavVectorEnv(2, **cfg.env_kwargs(False), world="maze")
+    assert env.single_observation_space["ranges"].shape == (24,)
+    train(cfg, tmp_path / "run", progress=False)
+    assert (tmp_path / "run" / "checkpoint.pt").exists()
+
+
 def test_sac_scales_ranges_into_the_unit_interval_and_checks_their_length():
     agent = Agent(algorithm_config("sac", hidden_dim=8), pose_dim=4, seed=0)
     ranges = torch.full((1, 20), 10.0)
@@ -336,8 +408,9 @@ def test_sac_scales_ranges_into_the_unit_interval_and_checks_their_length():
     seed=st.integers(0, 2**31 - 1),
     index=st.integers(0, 500),
     world=st.sampled_from(["pool4", "pool4-test", "maze", "maze-test"]),
+    rows=st.sampled_from([(0.0,), (-25.0, 0.0, 30.0)]),
 )
-def test_the_upright_prism_path_reads_what_the_general_ray_search_reads(seed, index, world):
+def test_the_upright_prism_path_reads_what_the_general_ray_search_reads(seed, index, world, rows):
     """The pool worlds and every random layout (yawed boxes, cylinders) are upright: the batched 2-D path
     must agree with the camera's general 3-D search, beam for beam. The mazes' horizontal beams are not:
     they take the general search."""
@@ -347,7 +420,9 @@ def test_the_upright_prism_path_reads_what_the_general_ray_search_reads(seed, in
     scene = (
         random_layout(base, LayoutConfig(enabled=True, base_fraction=0.25), seed, index) if index else base
     )
-    sensor = RangeSensor(SceneGeometry.from_world(scene), RangeSensorConfig(beams=36, fov_deg=360.0))
+    sensor = RangeSensor(
+        SceneGeometry.from_world(scene), RangeSensorConfig(beams=36, fov_deg=360.0, elevations_deg=rows)
+    )
     if scene is base and world.startswith("maze"):  # index 0, or a layout that is the base itself
         assert sensor._prisms is None
         return

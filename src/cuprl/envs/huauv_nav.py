@@ -13,7 +13,8 @@ z]`` (``pose="paper"``, P = 4) or the ref code's 9 values (``pose="ref9"``).
 With ``range_sensor=True`` the Dict gains ``ranges=Box(0.5, 10, (20,), float32)``: the 20 beams of the
 horizontal range sensor in metres (SPEC §4, ref code; bounds and beam count from
 :class:`~cuprl.sim.range_sensor.RangeSensorConfig`), beam 0 furthest right (-135 deg), the last furthest
-left (+135 deg); obstacles and walls only, never the water surface. With ``camera=False`` the ``rgb``
+left (+135 deg); obstacles and walls only, never the water surface (with several rows of beams,
+``RangeSensorConfig.elevations_deg``, the rows one after another). With ``camera=False`` the ``rgb``
 and ``depth`` keys are absent (nothing is rendered): ``range_sensor=True, camera=False`` gives
 ``Dict(pose, ranges)``, the observation of the state-based ``sac`` baseline. Both envs publish the
 layout as ``observation_spec`` (:class:`~cuprl.envs.spec.ObservationSpec`), which the replay buffer
@@ -242,7 +243,7 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
             rgb=camera and cam.render_rgb,
             depth=camera and cam.render_depth,
             pose_dim=len(pose_low),
-            range_beams=ranges.beams if ranges.enabled else 0,
+            range_beams=ranges.readings if ranges.enabled else 0,
             action_dim=3,
         )
         self.observation_spec = spec

@@ -1,9 +1,15 @@
-"""The horizontal range sensor: a batched planar laser over the world's primitives (SPEC §4).
+"""The range sensor: a batched laser over the world's primitives (SPEC §4), planar by default.
 
 An optional sensor for the state-based baselines *(ref code: the 20-beam laser of the ``sac``
 baseline)*. Each of N vehicles casts ``beams`` horizontal rays from its body centre, spread evenly
 over the field of view and centred on its heading; each beam reads the distance to the nearest
 obstacle or arena wall, clipped to the sensor's range.
+
+Ours, for privileged teachers in worlds whose obstacles a level scan misses (the mazes' horizontal and
+tilted beams): ``elevations_deg`` gives several rows of beams, each row the planar fan tilted up (or
+down) by its elevation; the readings are the rows one after another, in the order given. A tilted beam
+can also hit the floor (the water surface stays invisible to every beam). The default, one row at
+0 deg, is the ref code's laser.
 
 Beam order and angles, as ROS ``sensor_msgs/LaserScan`` (``angle_min`` to ``angle_max``,
 counter-clockwise): beam 0 points furthest to the **right**, the last beam furthest to the **left**.
@@ -14,8 +20,8 @@ about +z in the ENU world frame); a single beam points straight ahead. With the 
 
 What the beams see: the obstacles and the arena walls, never the water surface (the ref code's laser
 is a Gazebo ray sensor, which hits collision geometry only, and the surface has none), the floor (the
-beams are horizontal) or the goal marker (a visual-only model in the ref code). Over the top of the
-walls a beam sees nothing and reads ``max_m``.
+level beams never reach it) or the goal marker (a visual-only model in the ref code). Over the top of
+the walls a beam sees nothing and reads ``max_m``.
 
 The rays reuse :meth:`cuprl.sim.geometry.SceneGeometry.nearest`, the camera's search; the sensor stays
 level when the camera pitches (the body has no pitch state: the vehicle flies level). When every
@@ -40,7 +46,7 @@ from cuprl.sim.geometry import BIG, EPS_T, SceneGeometry, ray_box, ray_cylinder
 
 @dataclass(frozen=True)
 class RangeSensorConfig:
-    """A planar, horizontal range sensor centred on the heading (SPEC §4).
+    """A range sensor centred on the heading (SPEC §4): one level fan of beams, or several tilted rows.
 
     Attributes:
         enabled: read the sensor every step and add ``ranges`` to the observation (ours: off; on for
@@ -49,6 +55,8 @@ class RangeSensorConfig:
         fov_deg: deg, angle from the first (rightmost) beam to the last (leftmost) *(ref code: 270)*.
         min_m, max_m: m, the sensor's range *(ref code: 0.5, 10)*; closer hits read ``min_m``, farther
             ones and misses read ``max_m``.
+        elevations_deg: deg above the horizontal of each row of ``beams`` beams (negative: down), in
+            reading order *(ours; ref code: one level row, ``(0.0,)``)*.
     """
 
     enabled: bool = False
@@ -56,6 +64,7 @@ class RangeSensorConfig:
     fov_deg: float = 270.0
     min_m: float = 0.5
     max_m: float = 10.0
+    elevations_deg: tuple[float, ...] = (0.0,)
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -64,6 +73,17 @@ class RangeSensorConfig:
             raise ConfigError(f"RangeSensorConfig.beams={self.beams!r} must be an integer in [1, 4096]")
         if not isinstance(self.fov_deg, (int, float)) or not 0.0 <= self.fov_deg <= 360.0:
             raise ConfigError(f"RangeSensorConfig.fov_deg={self.fov_deg!r} must be a number in [0, 360] deg")
+        rows = self.elevations_deg
+        if isinstance(rows, list):
+            rows = tuple(rows)
+            object.__setattr__(self, "elevations_deg", rows)  # a frozen dataclass: set once, here
+        numbers = isinstance(rows, tuple) and all(
+            isinstance(e, (int, float)) and not isinstance(e, bool) and -90.0 <= e <= 90.0 for e in rows
+        )
+        if not numbers or not 1 <= len(rows) <= 64:
+            raise ConfigError(
+                f"RangeSensorConfig.elevations_deg={rows!r} must be a list of 1 to 64 angles in [-90, 90] deg"
+            )
         lo, hi = self.min_m, self.max_m
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi)):
             raise ConfigError(f"RangeSensorConfig range [{lo!r}, {hi!r}] m must be numbers")
@@ -71,6 +91,11 @@ class RangeSensorConfig:
             raise ConfigError(
                 f"RangeSensorConfig range [min_m={lo}, max_m={hi}] m must satisfy 0 <= min_m < max_m < inf"
             )
+
+    @property
+    def readings(self) -> int:
+        """Values per reading: ``beams`` per row of ``elevations_deg``."""
+        return self.beams * len(self.elevations_deg)
 
     @property
     def step_deg(self) -> float:
@@ -102,12 +127,20 @@ class RangeSensor:
         # float64 angles, then float32 components: beams symmetric about the heading stay exact mirrors.
         angles = torch.tensor(cfg.beam_angles_rad(), dtype=torch.float64, device=self.device)
         self.angles = angles.to(torch.float32)
-        self._cos, self._sin = angles.cos().to(torch.float32), angles.sin().to(torch.float32)
+        rows = torch.tensor(cfg.elevations_deg, dtype=torch.float64, device=self.device).deg2rad()
+        # Row r's beam i, in the body frame: cos e_r (cos a_i, sin a_i) horizontally, sin e_r up; flattened
+        # row by row. A level row keeps exactly the planar components (cos 0 = 1, sin 0 = 0).
+        level = rows.cos()[:, None]
+        self._cos = (level * angles.cos()).flatten().to(torch.float32)
+        self._sin = (level * angles.sin()).flatten().to(torch.float32)
+        self._up = rows.sin()[:, None].expand(-1, cfg.beams).flatten().to(torch.float32)
+        self._level = all(e == 0.0 for e in cfg.elevations_deg)
         self._prisms = _UprightPrisms.of(geometry, self.device)
 
     @property
     def num_beams(self) -> int:
-        return self.cfg.beams
+        """Values per sensor reading (``cfg.readings``: beams times rows)."""
+        return self.cfg.readings
 
     def read(self, pos: Tensor, yaw: Tensor) -> Tensor:
         """The ranges of N sensors.
@@ -117,7 +150,8 @@ class RangeSensor:
             yaw: (N,) rad headings.
 
         Returns:
-            (N, beams) float32 m, beam order as the module docstring, clipped to [min_m, max_m].
+            (N, readings) float32 m, the rows of ``elevations_deg`` one after another, each in the beam
+            order of the module docstring; clipped to [min_m, max_m].
         """
         pos = pos.to(device=self.device, dtype=torch.float32)
         yaw = yaw.to(device=self.device, dtype=torch.float32)
@@ -125,13 +159,14 @@ class RangeSensor:
         cy, sy = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
         dx = cy * self._cos - sy * self._sin  # cos(yaw + a_i)
         dy = sy * self._cos + cy * self._sin  # sin(yaw + a_i)
-        d = (dx, dy, torch.zeros_like(dx))
+        dz = torch.zeros_like(dx) if self._level else self._up.expand_as(dx)
+        d = (dx, dy, dz)
         o = (pos[:, 0:1], pos[:, 1:2], pos[:, 2:3])  # (N, 1): one origin per sensor, shared by its beams
         if self._prisms is None:
             t, _ = self.geometry.nearest(o, d, self.geometry.local_origins(o), EPS_T)
         else:
             t, _ = self.geometry.walls_and_floor(o, d)
-            t = torch.minimum(t, self._prisms.nearest(pos, dx, dy, EPS_T))
+            t = torch.minimum(t, self._prisms.nearest(pos, dx, dy, dz, EPS_T))
         return t.clamp(self.cfg.min_m, self.cfg.max_m)
 
     @classmethod
@@ -142,7 +177,7 @@ class RangeSensor:
 
 @dataclass(frozen=True)
 class _UprightPrisms:
-    """A scene's obstacles as upright prisms, their parameters stacked per kind, for horizontal rays.
+    """A scene's obstacles as upright prisms, their parameters stacked per kind, for the sensor's rays.
 
     Cylinders: centre (C, 3), radius, half length; boxes: centre (B, 3), the upper-left 2x2 block of the
     local -> world rotation, half extents (B, 3). The ray tests are the general search's own
@@ -175,13 +210,13 @@ class _UprightPrisms:
 
         return cls(stack(cyl), stack(box))
 
-    def nearest(self, pos: Tensor, dx: Tensor, dy: Tensor, t_min: float) -> Tensor:
-        """(N, beams) distance to the nearest prism (``BIG`` for none) along the directions (dx, dy, 0)
-        (N, beams) from ``pos`` (N, 3)."""
+    def nearest(self, pos: Tensor, dx: Tensor, dy: Tensor, dz: Tensor, t_min: float) -> Tensor:
+        """(N, beams) distance to the nearest prism (``BIG`` for none) along the directions (dx, dy, dz)
+        (N, beams) from ``pos`` (N, 3). A prism turns about z only, so a direction's z is the same in
+        its frame."""
         best = torch.full_like(dx, BIG)
         px, py, pz = (pos[:, i, None, None] for i in range(3))  # (N, 1, 1)
-        dx, dy = dx[..., None], dy[..., None]  # (N, beams, 1): the last axis runs over the prisms
-        dz = torch.zeros_like(dx)
+        dx, dy, dz = dx[..., None], dy[..., None], dz[..., None]  # (N, beams, 1): the last axis: prisms
         if self.cyl is not None:
             cx, cy, cz, radius, half_length = self.cyl  # upright: the local frame is the world's, shifted
             t, _ = ray_cylinder((px - cx, py - cy, pz - cz), (dx, dy, dz), radius, half_length, t_min)

@@ -45,7 +45,7 @@ DERIVED: dict[str, str] = {
     "agent.privileged_critic": "algo (cuprl.agents.ALGORITHMS)",
     "agent.image_size": "env.camera.width_px and env.camera.height_px",
     "agent.frame_stack": "env.frame_stack",
-    "agent.range_beams": "env.range_sensor.beams",
+    "agent.range_beams": "env.range_sensor.beams times the rows of env.range_sensor.elevations_deg",
     "replay.prioritized": "algo (cuprl.agents.ALGORITHMS)",
     "replay.frame_stack": "env.frame_stack",
     "replay.store_rgb": "what the algorithm reads",
@@ -352,7 +352,7 @@ def _derive(algo: str, env: Any, agent: Mapping[str, Any], replay: Mapping[str, 
     if crop is not None and "crop_size" not in agent:
         agent["crop_size"] = max(1, round(crop * size / 100))  # CURL: 84 of 100
     a = algorithm_config(
-        algo, image_size=size, frame_stack=env.frame_stack, range_beams=env.range_sensor.beams, **agent
+        algo, image_size=size, frame_stack=env.frame_stack, range_beams=env.range_sensor.readings, **agent
     )
     r = from_dict(
         ReplayConfig,

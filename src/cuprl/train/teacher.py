@@ -86,10 +86,10 @@ def check_compatible(teacher: Any, student: Any, where: str | os.PathLike) -> No
         "env.task.pose": (teacher.env.task.pose, student.env.task.pose),
         "env.ctrl_dt_s": (teacher.env.ctrl_dt_s, student.env.ctrl_dt_s),
         "env.dynamics.model": (teacher.env.dynamics.model, student.env.dynamics.model),
-        "env.range_sensor.beams": (teacher.agent.range_beams, student.env.range_sensor.beams),
+        "env.range_sensor.beams": (teacher.env.range_sensor.beams, student.env.range_sensor.beams),
     }
     mine, theirs = teacher.env.range_sensor, student.env.range_sensor
-    for name in ("min_m", "max_m", "fov_deg"):
+    for name in ("min_m", "max_m", "fov_deg", "elevations_deg"):
         pairs[f"env.range_sensor.{name}"] = (getattr(mine, name), getattr(theirs, name))
     differ = [
         f"{key} {a!r} (student: {b!r})"
