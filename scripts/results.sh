@@ -9,6 +9,7 @@
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
+#         teacher_maze
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # ALGOS="curl curl-depth" only those algorithms of image_pool4.
@@ -21,7 +22,7 @@ ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_em
 ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
-ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 report"
+ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -36,6 +37,8 @@ LAYOUTS=(--set env.layouts.enabled=true --set env.layouts.steps_per_layout=200)
 SAC_B64=(--set agent.batch_size=64 --set schedule.update_ratio=0.25)
 # The range sensor's 20 beams over the camera's horizontal field of view (77 deg) instead of 270 deg.
 FOV=(--set env.range_sensor.fov_deg=77)
+# Three rows of 20 beams, tilted 20 deg down, level and 20 deg up: a scan that sees the mazes' horizontal beams.
+ROWS=(--set "env.range_sensor.elevations_deg=[-20,0,20]")
 EVERY_4K=(--set schedule.eval_every_steps=4000 --set schedule.checkpoint_every_steps=4000)
 
 train() {  # algo world name seed steps [--set ...]
@@ -141,6 +144,17 @@ distill_fov_pool4() {  # cuprl distilled from teacher_fov, three seeds (the stud
         train cuprl pool4 distill_fov_pool4 "$seed" 48000 --teacher "$(realpath "$OUT")/teacher_fov/seed0" "${FOV[@]}"
         evaluate "$OUT/distill_fov_pool4/seed$seed" pool4
         evaluate "$OUT/distill_fov_pool4/seed$seed" pool4-test
+    done
+}
+
+teacher_maze() {  # state teachers on maze: the ref code's level 20-beam scan, and three tilted rows (ROWS)
+    for seed in $SEEDS; do
+        train sac maze teacher_maze_level "$seed" 160000 "${EVERY[@]}" "${SAC_B64[@]}"
+        train sac maze teacher_maze_rows "$seed" 160000 "${EVERY[@]}" "${SAC_B64[@]}" "${ROWS[@]}"
+        for name in teacher_maze_level teacher_maze_rows; do
+            evaluate "$OUT/$name/seed$seed" maze
+            evaluate "$OUT/$name/seed$seed" maze-test
+        done
     done
 }
 
