@@ -265,30 +265,26 @@ distill_layouts() {  # cuprl distilled on the dense random layouts from the dens
     done
 }
 
-teacher_layouts_val() {  # the dense layout teachers, best.pt chosen on 6 held-out validation layouts
+layout_teachers() {  # name validation_layouts select_by: the dense layout teachers, best.pt chosen with
+    # held-out validation layouts; each evaluated (best and last) on pool4 and pool4-test
+    local name=$1 layouts=$2 select_by=$3
     for seed in $SEEDS; do
-        train sac pool4 teacher_layouts_val "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
-            --set "env.layouts.obstacles=[6,9]" --set schedule.validation_layouts=6 \
-            --set schedule.select_by=validation
+        train sac pool4 "$name" "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
+            --set "env.layouts.obstacles=[6,9]" --set "schedule.validation_layouts=$layouts" \
+            --set "schedule.select_by=$select_by"
         for world in pool4 pool4-test; do
-            evaluate "$OUT/teacher_layouts_val/seed$seed" "$world"
-            evaluate_last "$OUT/teacher_layouts_val/seed$seed" "$world"
+            evaluate "$OUT/$name/seed$seed" "$world"
+            evaluate_last "$OUT/$name/seed$seed" "$world"
         done
     done
 }
 
-teacher_layouts_both() {  # teacher_layouts_val with 12 validation layouts, best.pt by the mean of the pool4
-    # scenarios' and the validation layouts' success (its seed 2's validation-only pick hovered on pool4)
-    for seed in $SEEDS; do
-        train sac pool4 teacher_layouts_both "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
-            --set "env.layouts.obstacles=[6,9]" --set schedule.validation_layouts=12 \
-            --set schedule.select_by=both
-        for world in pool4 pool4-test; do
-            evaluate "$OUT/teacher_layouts_both/seed$seed" "$world"
-            evaluate_last "$OUT/teacher_layouts_both/seed$seed" "$world"
-        done
-    done
-}
+# best.pt chosen on 6 validation layouts alone
+teacher_layouts_val() { layout_teachers teacher_layouts_val 6 validation; }
+
+# 12 validation layouts, best.pt by the mean of the pool4 scenarios' and the validation layouts' success
+# (teacher_layouts_val's seed 2's validation-only pick hovered on pool4)
+teacher_layouts_both() { layout_teachers teacher_layouts_both 12 both; }
 
 distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
     # their best.pt chosen on 4 validation layouts

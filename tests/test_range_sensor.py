@@ -93,12 +93,18 @@ def test_bad_sensor_settings_are_config_errors(changes, match):
 
 
 # ---------------------------------------------------------------------- closed forms
+# A sensor pose inside the empty arena, as hypothesis strategies.
+POSES = {
+    "x": st.floats(-4.3, 4.3),
+    "y": st.floats(-4.3, 4.3),
+    "z": st.floats(-1.2, 5.0),
+    "yaw": st.floats(-math.pi, math.pi),
+}
+
+
 @settings(max_examples=40, deadline=None)
 @given(
-    x=st.floats(-4.3, 4.3),
-    y=st.floats(-4.3, 4.3),
-    z=st.floats(-1.2, 5.0),
-    yaw=st.floats(-math.pi, math.pi),
+    **POSES,
     beams=st.integers(1, 25),
     fov=st.floats(0.0, 360.0),
 )
@@ -161,10 +167,7 @@ ARENA = load_world("empty").arena
 
 @settings(max_examples=40, deadline=None)
 @given(
-    x=st.floats(-4.3, 4.3),
-    y=st.floats(-4.3, 4.3),
-    z=st.floats(-1.2, 5.0),
-    yaw=st.floats(-math.pi, math.pi),
+    **POSES,
     rows=st.lists(st.floats(-90.0, 90.0), min_size=1, max_size=4),
 )
 def test_tilted_rows_read_the_empty_arenas_walls_floor_and_sky_along_their_slope(x, y, z, yaw, rows):
