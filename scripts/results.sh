@@ -3,7 +3,8 @@
 # scenarios of its training world and of the test world (200 episodes each), then `cuprl report`.
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
-# Groups: sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty image_pool4
+# Groups: sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_pool4_160k cuprl_empty image_empty
+#         image_pool4
 #         (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256
 #         priv_pool4 priv_distill_ft_pool4
@@ -18,7 +19,8 @@ cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_empty image_empty image_pool4 teacher"
+ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_pool4_160k cuprl_empty image_empty"
+ALL+=" image_pool4 teacher"
 ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
@@ -93,6 +95,14 @@ cuprl_pool4_96k() {  # CUPRL on pool4, three seeds, 96 000 steps each (~25 min o
         train cuprl pool4 cuprl_pool4_96k "$seed" 96000
         evaluate "$OUT/cuprl_pool4_96k/seed$seed" pool4
         evaluate "$OUT/cuprl_pool4_96k/seed$seed" pool4-test
+    done
+}
+
+cuprl_pool4_160k() {  # CUPRL on pool4 with the faster loop: 160 000 steps (~20 min on one core), three seeds
+    for seed in $SEEDS; do
+        train cuprl pool4 cuprl_pool4_160k "$seed" 160000
+        evaluate "$OUT/cuprl_pool4_160k/seed$seed" pool4
+        evaluate "$OUT/cuprl_pool4_160k/seed$seed" pool4-test
     done
 }
 
