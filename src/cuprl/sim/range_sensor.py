@@ -74,16 +74,14 @@ class RangeSensorConfig:
         if not isinstance(self.fov_deg, (int, float)) or not 0.0 <= self.fov_deg <= 360.0:
             raise ConfigError(f"RangeSensorConfig.fov_deg={self.fov_deg!r} must be a number in [0, 360] deg")
         rows = self.elevations_deg
-        if isinstance(rows, list):
-            rows = tuple(rows)
-            object.__setattr__(self, "elevations_deg", rows)  # a frozen dataclass: set once, here
-        numbers = isinstance(rows, tuple) and all(
+        numbers = isinstance(rows, (tuple, list)) and all(
             isinstance(e, (int, float)) and not isinstance(e, bool) and -90.0 <= e <= 90.0 for e in rows
         )
         if not numbers or not 1 <= len(rows) <= 64:
             raise ConfigError(
                 f"RangeSensorConfig.elevations_deg={rows!r} must be a list of 1 to 64 angles in [-90, 90] deg"
             )
+        object.__setattr__(self, "elevations_deg", tuple(float(e) for e in rows))  # frozen: set once, here
         lo, hi = self.min_m, self.max_m
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi)):
             raise ConfigError(f"RangeSensorConfig range [{lo!r}, {hi!r}] m must be numbers")
@@ -133,8 +131,7 @@ class RangeSensor:
         level = rows.cos()[:, None]
         self._cos = (level * angles.cos()).flatten().to(torch.float32)
         self._sin = (level * angles.sin()).flatten().to(torch.float32)
-        self._up = rows.sin()[:, None].expand(-1, cfg.beams).flatten().to(torch.float32)
-        self._level = all(e == 0.0 for e in cfg.elevations_deg)
+        self._up = rows.sin()[:, None].expand(-1, cfg.beams).flatten().to(torch.float32)  # 0 for a level row
         self._prisms = _UprightPrisms.of(geometry, self.device)
 
     @property
@@ -159,7 +156,7 @@ class RangeSensor:
         cy, sy = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
         dx = cy * self._cos - sy * self._sin  # cos(yaw + a_i)
         dy = sy * self._cos + cy * self._sin  # sin(yaw + a_i)
-        dz = torch.zeros_like(dx) if self._level else self._up.expand_as(dx)
+        dz = self._up.expand_as(dx)
         d = (dx, dy, dz)
         o = (pos[:, 0:1], pos[:, 1:2], pos[:, 2:3])  # (N, 1): one origin per sensor, shared by its beams
         if self._prisms is None:
