@@ -10,7 +10,7 @@
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
-#         teacher_maze
+#         teacher_maze teacher_layouts_margin
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # ALGOS="curl curl-depth" only those algorithms of image_pool4.
@@ -24,7 +24,7 @@ ALL+=" image_pool4 teacher"
 ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
-ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze report"
+ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -275,13 +275,14 @@ distill_layouts() {  # cuprl distilled on the dense random layouts from the dens
     done
 }
 
-layout_teachers() {  # name validation_layouts select_by: the dense layout teachers, best.pt chosen with
-    # held-out validation layouts; each evaluated (best and last) on pool4 and pool4-test
+layout_teachers() {  # name validation_layouts select_by [--set ...]: the dense layout teachers, best.pt
+    # chosen with held-out validation layouts; each evaluated (best and last) on pool4 and pool4-test
     local name=$1 layouts=$2 select_by=$3
+    shift 3
     for seed in $SEEDS; do
         train sac pool4 "$name" "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
             --set "env.layouts.obstacles=[6,9]" --set "schedule.validation_layouts=$layouts" \
-            --set "schedule.select_by=$select_by"
+            --set "schedule.select_by=$select_by" "$@"
         for world in pool4 pool4-test; do
             evaluate "$OUT/$name/seed$seed" "$world"
             evaluate_last "$OUT/$name/seed$seed" "$world"
@@ -295,6 +296,12 @@ teacher_layouts_val() { layout_teachers teacher_layouts_val 6 validation; }
 # 12 validation layouts, best.pt by the mean of the pool4 scenarios' and the validation layouts' success
 # (teacher_layouts_val's seed 2's validation-only pick hovered on pool4)
 teacher_layouts_both() { layout_teachers teacher_layouts_both 12 both; }
+
+# the same, training episodes colliding 0.1 m farther out (0.72 m; evaluation keeps the SPEC's 0.62 m), so
+# that the teacher keeps a margin in pool4-test's 1.5 m gaps; layout gaps 1.5 m (> 2 x 0.72)
+teacher_layouts_margin() {
+    layout_teachers teacher_layouts_margin 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.5
+}
 
 distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
     # their best.pt chosen on 4 validation layouts

@@ -104,12 +104,13 @@ class LayoutConfig:
             object.__setattr__(self, name, (float(value[0]), float(value[1])))
 
     def check_vehicle(self, collision_radius_m: float) -> None:
-        """Refuse gaps the vehicle cannot pass: ``gap_m`` must exceed twice the collision radius."""
+        """Refuse gaps the vehicle cannot pass: ``gap_m`` must exceed twice the collision radius (in
+        training, the task's radius plus its ``training_margin_m``)."""
         if self.enabled and not self.gap_m > 2.0 * collision_radius_m:
             raise ConfigError(
                 f"layouts.gap_m={self.gap_m} m is not wider than twice the collision radius "
-                f"(2 x {collision_radius_m} m): the vehicle could not pass between two obstacles; set "
-                f"env.layouts.gap_m above {2.0 * collision_radius_m:g}"
+                f"(2 x {collision_radius_m:g} m, with env.task.training_margin_m): the vehicle could not "
+                f"pass between two obstacles; set env.layouts.gap_m above {2.0 * collision_radius_m:g}"
             )
 
 

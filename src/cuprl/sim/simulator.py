@@ -124,7 +124,7 @@ class SimConfig:
                 f"SimConfig.layouts.enabled with task.scenario={self.task.scenario!r}: the fixed scenarios "
                 "belong to the base world; evaluate scenarios with layouts off"
             )
-        self.layouts.check_vehicle(self.task.collision_radius_m)
+        self.layouts.check_vehicle(self.task.collision_clearance_m)
 
     def _check_camera_off(self) -> None:
         """Options that act on the camera's images conflict with ``camera_enabled=False``."""

@@ -60,6 +60,10 @@ class TaskConfig:
             every draw as without it (ours, issue 15).
         transition_start_z_m: height range of a transition episode's start, m; inside
             (floor_limit_z_m, 0). Its x, y are drawn as for any start (ours, issue 15).
+        training_margin_m: m >= 0; training episodes (``scenario`` None) collide this much farther from
+            obstacles and walls than ``collision_radius_m``, so that a policy learns to keep a margin it
+            does not need at test time; scenario episodes and every evaluation env ignore it (ours, issue
+            12: 0).
     """
 
     scenario: str | None = None
@@ -81,6 +85,7 @@ class TaskConfig:
     sample_candidates: int = _LIMITS.sample_candidates
     transition_fraction: float = 0.0
     transition_start_z_m: tuple[float, float] = (-0.4, -0.15)
+    training_margin_m: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("air_z_m", "water_z_m", "transition_start_z_m"):
@@ -115,11 +120,22 @@ class TaskConfig:
         if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 <= fraction <= 1:
             raise ConfigError(f"task.transition_fraction={fraction!r} must be a number in [0, 1]")
         object.__setattr__(self, "transition_fraction", float(fraction))
+        margin = self.training_margin_m
+        if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < math.inf:
+            raise ConfigError(f"task.training_margin_m={margin!r} must be a finite number of m >= 0")
+        object.__setattr__(self, "training_margin_m", float(margin))
 
     @property
     def pose_dim(self) -> int:
         """Length of the pose vector."""
         return 4 if self.pose == "paper" else 9
+
+    @property
+    def collision_clearance_m(self) -> float:
+        """The vehicle collides closer than this to an obstacle or wall: ``collision_radius_m``, plus
+        ``training_margin_m`` in training episodes."""
+        margin = self.training_margin_m if self.scenario is None else 0.0
+        return self.collision_radius_m + margin
 
     @property
     def respawn_goal(self) -> bool:
@@ -165,7 +181,7 @@ def distance(pos: Tensor, goal: Tensor) -> Tensor:
 def collided(cfg: TaskConfig, pos: Tensor, clearance: Tensor) -> Tensor:
     """(N,) bool: too close to an obstacle or wall, or beyond the floor / ceiling limits (SPEC §3)."""
     z = pos[:, 2]
-    return (clearance < cfg.collision_radius_m) | (z < cfg.floor_limit_z_m) | (z > cfg.ceiling_limit_z_m)
+    return (clearance < cfg.collision_clearance_m) | (z < cfg.floor_limit_z_m) | (z > cfg.ceiling_limit_z_m)
 
 
 def reward(

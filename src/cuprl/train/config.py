@@ -304,12 +304,15 @@ class RunConfig:
         ``evaluation``, RGB policies get no depth at all (``cuprl``'s depth is a training-time contrastive
         key only), which shows that ``cuprl`` acts from RGB and pose alone (paper §5). Training with a
         privileged critic or a teacher turns the range sensor on (their training-time input); evaluation
-        envs never have it, nor the transition curriculum (``env.task.transition_fraction``), nor random
-        layouts (``env.layouts``): they fly the world as it is.
+        envs never have it, nor the transition curriculum (``env.task.transition_fraction``), nor the
+        training margin (``env.task.training_margin_m``), nor random layouts (``env.layouts``): they fly
+        the world as it is, under the SPEC's collision radius.
         """
         a, env = self.agent, self.env
-        if evaluation and env.task.transition_fraction:  # evaluations draw the plain training episodes
-            env = dataclasses.replace(env, task=dataclasses.replace(env.task, transition_fraction=0.0))
+        if evaluation and (env.task.transition_fraction or env.task.training_margin_m):
+            # evaluations draw the plain training episodes
+            plain = dataclasses.replace(env.task, transition_fraction=0.0, training_margin_m=0.0)
+            env = dataclasses.replace(env, task=plain)
         if evaluation and env.layouts.enabled:
             env = dataclasses.replace(env, layouts=dataclasses.replace(env.layouts, enabled=False))
         if a.policy_input == "state":
