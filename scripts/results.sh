@@ -298,9 +298,10 @@ teacher_layouts_val() { layout_teachers teacher_layouts_val 6 validation; }
 teacher_layouts_both() { layout_teachers teacher_layouts_both 12 both; }
 
 # the same, training episodes colliding 0.1 m farther out (0.72 m; evaluation keeps the SPEC's 0.62 m), so
-# that the teacher keeps a margin in pool4-test's 1.5 m gaps; layout gaps 1.5 m (> 2 x 0.72)
+# that the teacher keeps a margin in pool4-test's 1.5 m gaps; layout gaps 1.45 m (> 2 x 0.72;
+# 1.5 m fits too few obstacles for the 12 validation layouts)
 teacher_layouts_margin() {
-    layout_teachers teacher_layouts_margin 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.5
+    layout_teachers teacher_layouts_margin 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.45
 }
 
 distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
