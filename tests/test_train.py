@@ -54,6 +54,31 @@ def test_short_run_writes_run_directory(tmp_path):
     assert 0.0 <= summary["metrics"]["eval/success"] <= 1.0
 
 
+def test_a_nan_loss_stops_the_run_with_the_row_written_and_a_checkpoint_from_before(tmp_path, monkeypatch):
+    from cuprl.agents.sac import Agent
+    from cuprl.train import TrainingDivergedError
+
+    real_update = Agent.update
+    seen = []
+
+    def diverging(self, batch, step, **kw):  # update 12 and every later one report a NaN critic loss
+        metrics = real_update(self, batch, step, **kw)
+        seen.append((step, kw.get("sync", True)))
+        return {**metrics, "train/critic_loss": torch.tensor(float("nan"))} if step >= 12 else metrics
+
+    monkeypatch.setattr(Agent, "update", diverging)
+    run = tmp_path / "run"
+    with pytest.raises(TrainingDivergedError, match=r"non-finite loss by step \d+ .*critic_loss.*critic_lr"):
+        train(_cfg(200), run, progress=False)
+    assert not seen[0][1]  # the loop asks for tensors: no sync per update
+    rows = _rows(run)
+    assert rows[-1]["train/critic_loss"] == "nan"  # the diverged row is kept
+    assert all(r["train/critic_loss"] != "nan" for r in rows[:-1])
+    checkpoint = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert checkpoint["step"] < int(rows[-1]["step"])  # written before the divergence, never after
+    assert checkpoint["updates"] <= 12
+
+
 def test_resume_after_kill_keeps_each_row_once(tmp_path):
     run = tmp_path / "run"
 

@@ -350,8 +350,13 @@ class Agent:
 
     # ------------------------------------------------------------------ learning
     def update(
-        self, batch: Any, step: int, buffer: Any | None = None, teacher: PolicyLabels | None = None
-    ) -> dict[str, float]:
+        self,
+        batch: Any,
+        step: int,
+        buffer: Any | None = None,
+        teacher: PolicyLabels | None = None,
+        sync: bool = True,
+    ) -> dict[str, float] | dict[str, Tensor]:
         """One SAC (+ contrastive) update; with ``buffer``, also writes the batch's new priorities.
 
         Args:
@@ -364,6 +369,8 @@ class Agent:
             teacher: a teacher's :class:`PolicyLabels` for the batch's observations (distillation): the
                 actor then learns by behaviour cloning (``bc_weight``, through the encoder too) instead
                 of the SAC actor loss, and α is held.
+            sync: return floats (one device sync); False returns detached 0-d tensors on the agent's
+                device instead, so that a training loop can average them without waiting on the device.
 
         Returns:
             Namespaced float metrics: ``train/critic_loss``, ``train/q_mean``, ``train/target_q_mean``,
@@ -372,14 +379,14 @@ class Agent:
             ``train/entropy`` (−log π mean); with a teacher ``train/bc_loss`` and its mean-action part
             ``train/bc_action_mse``.
         """
-        metrics, td_abs = self.update_with_priorities(batch, step, teacher)
+        metrics, td_abs = self.update_with_priorities(batch, step, teacher, sync)
         if buffer is not None:
             buffer.update_priorities(batch.indices, td_abs, getattr(batch, "sampled_at", None))
         return metrics
 
     def update_with_priorities(
-        self, batch: Any, step: int, teacher: PolicyLabels | None = None
-    ) -> tuple[dict[str, float], Tensor]:
+        self, batch: Any, step: int, teacher: PolicyLabels | None = None, sync: bool = True
+    ) -> tuple[dict[str, float] | dict[str, Tensor], Tensor]:
         """:meth:`update` without the buffer: returns ``(metrics, td_abs)``, td_abs (B,) the combined
         |δ| of the twin critics for ``buffer.update_priorities``."""
         cfg = self.cfg
@@ -446,8 +453,8 @@ class Agent:
         out["train/target_q_mean"] = target_q.mean()
         out["train/td_abs_mean"] = td_abs.mean()
         out["train/alpha"] = self.alpha
-        values = torch.stack([v.reshape(()).float() for v in out.values()]).tolist()  # one device sync
-        return dict(zip(out, values)), td_abs
+        values = torch.stack([v.detach().reshape(()).float() for v in out.values()])
+        return dict(zip(out, values.tolist() if sync else values.unbind())), td_abs  # tolist: one sync
 
     def _privileged(self, batch: Any) -> tuple[Tensor | None, Tensor | None]:
         """The critics' privileged vectors of s and s' (scaled ranges), or (None, None)."""

@@ -585,10 +585,10 @@ class ReplayBuffer:
         td_abs = torch.as_tensor(td_abs, device=self.device).reshape(-1)
         if td_abs.numel() != indices.numel():
             raise ShapeError(f"td_abs has {td_abs.numel()} values for {indices.numel()} indices")
+        fresh = None  # a mask, not a selection: boolean indexing would wait on the device
         if sampled_at is not None and sampled_at < self.writer.steps:
             fresh = self.writer.step_of(indices // self.num_envs) < sampled_at
-            indices, td_abs = indices[fresh], td_abs[fresh]
-        self.sampler.update_priorities(indices, td_abs)
+        self.sampler.update_priorities(indices, td_abs, fresh)
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:

@@ -122,7 +122,7 @@ class UniformSampler:
         pick = torch.randint(items.numel(), (batch_size,), generator=generator, device=self.device)
         return items[pick], torch.ones(batch_size, dtype=torch.float32, device=self.device)
 
-    def update_priorities(self, index: Tensor, td_abs: Tensor) -> None:
+    def update_priorities(self, index: Tensor, td_abs: Tensor, keep: Tensor | None = None) -> None:
         """No-op: uniform replay has no priorities (kept so the two samplers are interchangeable)."""
 
     def state_dict(self) -> dict[str, Tensor]:
@@ -214,15 +214,18 @@ class PrioritizedSampler:
         weights = (n * self.tree.leaves[index] / total).pow(-beta)
         return index, (weights / weights.max()).to(torch.float32)
 
-    def update_priorities(self, index: Tensor, td_abs: Tensor) -> None:
+    def update_priorities(self, index: Tensor, td_abs: Tensor, keep: Tensor | None = None) -> None:
         """Set p = |δ| + ε for ``index`` (M,) from ``td_abs`` (M,) (see :func:`combine_td_errors`).
 
-        Empty slots are skipped (their item is gone); the running max priority follows the new values.
+        Empty slots are skipped (their item is gone), and so are the rows where the (M,) bool ``keep`` is
+        False; the running max priority follows the new values. No host sync.
         """
         if index.numel() == 0:
             return
         priority = td_abs.detach().reshape(-1).to(device=self.device, dtype=torch.float64).abs() + self.eps
         live = self.valid[index]
+        if keep is not None:
+            live = live & keep.to(self.device)
         self.max_priority = torch.maximum(self.max_priority, torch.where(live, priority, 0.0).max())
         self.tree.update(index, torch.where(live, priority.pow(self.alpha), self.tree.leaves[index]))
 

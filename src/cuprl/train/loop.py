@@ -199,7 +199,7 @@ class _Run:
         # Resumed: drop events after the checkpoint's step, keep its own row (the CSV keeps it too).
         self.tb = tensorboard_writer(out / "tb", purge_step=self.step + 1 if state is not None else None)
         self.bar = Progress(s.steps, self.step) if bar else None
-        self.pending: dict[str, list[float]] = {}
+        self.pending: dict[str, list[float | torch.Tensor]] = {}
         self.last: dict[str, float] = {}
         self.episodes = _EpisodeStats(k, self.device)
         self.t_row, self.step_row = time.perf_counter(), self.step
@@ -301,16 +301,11 @@ class _Run:
             with t("update"):
                 teaching = self.teacher is not None and self.teacher.teaching(self.step)
                 labels = self.teacher.labels(batch) if teaching else None
-                metrics = self.agent.update(batch, self.updates, buffer=self.replay, teacher=labels)
-            self.updates += 1
-            bad = {key: v for key, v in metrics.items() if not math.isfinite(v)}
-            if bad:
-                self._log_row()
-                raise TrainingDivergedError(
-                    f"non-finite loss at step {self.step} (update {self.updates}): {bad}; the run stopped "
-                    f"and kept its last checkpoint in {self.out / CHECKPOINT_FILE} (lower the learning "
-                    "rates via --set agent.critic_lr=..., or check the rewards)"
+                # 0-d tensors: averaged at the next log row, so no update waits on the device
+                metrics = self.agent.update(
+                    batch, self.updates, buffer=self.replay, teacher=labels, sync=False
                 )
+            self.updates += 1
             self._record(metrics)
 
     def _evaluate(self) -> dict[str, float]:
@@ -347,13 +342,33 @@ class _Run:
         return out
 
     # ------------------------------------------------------------------ logs and checkpoints
-    def _record(self, metrics: Mapping[str, float]) -> None:
+    def _record(self, metrics: Mapping[str, float | torch.Tensor]) -> None:
         for key, value in metrics.items():
-            self.pending.setdefault(key, []).append(float(value))
+            self.pending.setdefault(key, []).append(value)
+
+    def _pending_means(self) -> dict[str, float]:
+        """The mean of each pending metric; the update metrics' 0-d tensors in one device sync."""
+        tensors = {k: v for k, v in self.pending.items() if v and isinstance(v[0], torch.Tensor)}
+        row = {k: float(np.mean(v)) for k, v in self.pending.items() if v and k not in tensors}
+        if tensors:
+            means = torch.stack([torch.stack(v).mean() for v in tensors.values()]).tolist()
+            row.update(zip(tensors, means))
+        return row
+
+    def _check_finite(self, row: Mapping[str, float]) -> None:
+        """Stop on a non-finite update metric: checked at every log row and before every checkpoint, so
+        no checkpoint holds the weights of a diverged update."""
+        bad = {key: v for key, v in row.items() if key.startswith("train/") and not math.isfinite(v)}
+        if bad:
+            raise TrainingDivergedError(
+                f"non-finite loss by step {self.step} (update {self.updates} or earlier, since the last log "
+                f"row): {bad}; the run stopped and kept its last checkpoint in {self.out / CHECKPOINT_FILE} "
+                "(lower the learning rates via --set agent.critic_lr=..., or check the rewards)"
+            )
 
     def _log_row(self) -> None:
         now = time.perf_counter()
-        row = {key: float(np.mean(v)) for key, v in self.pending.items() if v}
+        row = self._pending_means()
         row.update(self.episodes.flush())
         # The process's memory, to show it stays flat over a long run (issue 14); logged, not a metric.
         system = {"sys/rss_mb": rss} if (rss := rss_mb()) is not None else {}
@@ -370,17 +385,19 @@ class _Run:
         self.last.update(row)
         if self.logger is not None:
             self.logger(self.step, {"steps_per_s": speed, **row})
+        self._check_finite(row)  # after the row is written: the diverged values stay in metrics.csv
 
     def _score(self) -> tuple[float, ...]:
         return rank(self.last, self.cfg.schedule.select_by, bool(self.validation))
 
-    def _maybe_keep_best(self) -> None:
+    def _maybe_keep_best(self) -> None:  # after a log row, which checked the metrics
         score = self._score()
         if self.best_score is None or score > self.best_score:
             self.best_score = score
             write_checkpoint(self.out, self._state(), BEST_FILE)
 
     def _checkpoint(self) -> None:
+        self._check_finite(self._pending_means())
         write_checkpoint(self.out, self._state())
         if self.cfg.schedule.save_replay:
             self._save_replay()
