@@ -14,6 +14,7 @@ from PIL import Image
 from cuprl.cli import main
 from cuprl.report import RunDirError, build_report, linked_figures, load_run, load_runs, pool_evals
 from cuprl.report.figures import moving_average, seed_band
+from cuprl.report.runs import base_algo
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -293,3 +294,38 @@ def test_runs_on_random_layouts_are_kept_apart_and_read_from_the_config_tree(tmp
     assert [r.algo for r in runs] == ["cuprl", "cuprl (distilled) (layouts)"]
     text = build_report([plain, both], tmp_path / "out").read_text()
     assert "| CUPRL (distilled) (layouts) | RGB | 1 |" in text
+
+
+def _write_group(root: Path, group: str, seeds, **agent) -> list[Path]:
+    """Runs of ``sac`` on maze in ``root/group/seed<i>``, their agent settings ``agent``."""
+    runs = []
+    for seed in seeds:
+        run = write_run(root / group, f"seed{seed}", "sac", seed, world="maze", evals=[("maze", "water-air")])
+        config = json.loads((run / "config.json").read_text())
+        (run / "config.json").write_text(json.dumps({**config, "agent": agent}))
+        runs.append(run)
+    return runs
+
+
+def test_runs_of_one_label_with_other_settings_are_kept_apart_by_their_folder(tmp_path):
+    level = _write_group(tmp_path, "teacher_maze_level", [0, 1], range_beams=20)
+    rows = _write_group(tmp_path, "teacher_maze_rows", [0, 1], range_beams=60)
+    runs = load_runs(level + rows)
+    assert [r.algo for r in runs] == ["sac [teacher_maze_level]"] * 2 + ["sac [teacher_maze_rows]"] * 2
+    assert {r.group for r in runs} == {"teacher_maze_level", "teacher_maze_rows"}
+    assert all(base_algo(r.algo) == "sac" for r in runs)
+    cells = pool_evals(runs)
+    assert sorted((p.algo, p.seeds) for p in cells) == [
+        ("sac [teacher_maze_level]", (0, 1)),
+        ("sac [teacher_maze_rows]", (0, 1)),
+    ]
+    text = build_report(level + rows, tmp_path / "out").read_text()
+    assert "SAC (state) [teacher_maze_level]" in text and "SAC (state) [teacher_maze_rows]" in text
+
+
+def test_seeds_of_one_experiment_in_two_folders_still_pool(tmp_path):
+    runs = load_runs(
+        _write_group(tmp_path, "a", [0], range_beams=20) + _write_group(tmp_path, "b", [1], range_beams=20)
+    )
+    assert [r.algo for r in runs] == ["sac", "sac"] and [r.group for r in runs] == ["", ""]
+    assert [p.seeds for p in pool_evals(runs)] == [(0, 1)]

@@ -30,6 +30,7 @@ from cuprl.report.runs import (
     Run,
     RunDirError,
     base_algo,
+    group_of,
     load_episodes,
     load_trajectories,
 )
@@ -71,11 +72,11 @@ def _save(fig, path: Path) -> Path:
 def _color(algo: str) -> str:
     """The algorithm's colour: one per registered algorithm; a distilled run's is four places on from its
     algorithm's, a run on random layouts two more (so CUPRL, CUPRL (distilled) and CUPRL (distilled)
-    (layouts) differ); others by a hash of the name."""
+    (layouts) differ), a group's (``sac [folder]``) on by its name's bytes; others by a hash of the name."""
     base = base_algo(algo)
     if base not in ALGO_ORDER:  # a stable index (str hash() is salted per process)
         return _COLORS[sum(algo.encode()) % len(_COLORS)]
-    offset = 4 * (DISTILLED in algo) + 2 * (LAYOUTS in algo)
+    offset = 4 * (DISTILLED in algo) + 2 * (LAYOUTS in algo) + sum(group_of(algo).encode())
     return _COLORS[(ALGO_ORDER.index(base) + offset) % len(_COLORS)]
 
 

@@ -33,7 +33,9 @@ A **run directory**, written by ``cuprl train --out RUN``:
 A missing or unreadable file raises :class:`RunDirError` naming the file and the command that writes it.
 
 Pooling across seeds (:func:`pool_evals`): the runs of one algorithm trained on one world, evaluated on
-one world and scenario, are that cell's seeds. Rates are the mean over seeds with the sample standard
+one world and scenario, are that cell's seeds. Runs of one label whose settings differ in more than the
+seed (e.g. two range sensors, two teachers) are kept apart: :func:`load_runs` then names each by the folder
+that holds it (``sac [teacher_maze_rows]``). Rates are the mean over seeds with the sample standard
 deviation (ddof = 1) as spread; one seed keeps its own 95 % confidence interval instead. Final distance
 is the mean of the seeds' medians, with the smallest ``min`` and the largest ``max`` over all seeds.
 """
@@ -41,8 +43,10 @@ is the mean of the seeds' medians, with the smallest ``min`` and the largest ``m
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -87,18 +91,29 @@ class Run:
 
     Attributes:
         metrics: column name -> (R,) float64 over the R rows of ``metrics.csv``, NaN where a cell is empty.
+        settings: the run's configuration without its seed, device and resumes, as canonical JSON: runs
+            of one experiment share it.
+        group: the name of the run's folder where runs of one label differ in their settings
+            (:func:`load_runs`), else empty.
     """
 
     path: Path
     config: dict[str, Any]
     metrics: dict[str, np.ndarray]
     evals: tuple[EvalResult, ...]
+    settings: str = ""
+    group: str = ""
 
     @property
     def algo(self) -> str:
-        """The algorithm, with :data:`DISTILLED` appended for a run distilled from a teacher and
-        :data:`LAYOUTS` for one trained on random layouts (issue 15), so the report keeps such runs apart
-        from the plain algorithm's."""
+        """The algorithm, with :data:`DISTILLED` appended for a run distilled from a teacher,
+        :data:`LAYOUTS` for one trained on random layouts (issue 15) and `` [group]`` for a :attr:`group`,
+        so the report keeps such runs apart from the plain algorithm's."""
+        return self.label + (f" [{self.group}]" if self.group else "")
+
+    @property
+    def label(self) -> str:
+        """:attr:`algo` without the group."""
         algo = str(self.config["algo"])
         algo += DISTILLED if self.config.get("teacher") else ""
         return algo + (LAYOUTS if self.config.get("layouts") else "")
@@ -138,9 +153,18 @@ LAYOUTS = " (layouts)"
 """Appended to the algorithm of a run trained on random layouts, ``env.layouts`` (:attr:`Run.algo`)."""
 
 
+_GROUP = re.compile(r" \[[^\]]*\]$")
+
+
 def base_algo(algo: str) -> str:
     """The registered algorithm of a report label (:attr:`Run.algo`)."""
-    return algo.removesuffix(LAYOUTS).removesuffix(DISTILLED)
+    return _GROUP.sub("", algo).removesuffix(LAYOUTS).removesuffix(DISTILLED)
+
+
+def group_of(algo: str) -> str:
+    """The group of a report label (:attr:`Run.group`), or ``""``."""
+    found = _GROUP.search(algo)
+    return found.group(0)[2:-1] if found else ""
 
 
 def world_label(world: str) -> str:
@@ -160,7 +184,15 @@ def load_runs(run_dirs: Iterable[str | Path]) -> list[Run]:
             runs.append(load_run(d))
     if not runs:
         raise RunDirError("no run directory given; pass one or more directories written by `cuprl train`")
-    return runs
+    variants: dict[tuple[str, str], set[str]] = {}
+    for run in runs:
+        variants.setdefault((run.train_world, run.label), set()).add(run.settings)
+    return [
+        dataclasses.replace(run, group=run.path.resolve().parent.name)
+        if len(variants[(run.train_world, run.label)]) > 1
+        else run
+        for run in runs
+    ]
 
 
 def load_run(run_dir: str | Path) -> Run:
@@ -176,6 +208,10 @@ def load_run(run_dir: str | Path) -> Run:
     config = _read_json(
         path / CONFIG_FILE, f"is {path} a run directory? `cuprl train --out {path}` writes it"
     )
+    settings = ""
+    if isinstance(config, dict):
+        same = {k: v for k, v in config.items() if k not in ("seed", "device", "resumes")}
+        settings = json.dumps(same, sort_keys=True, default=str)
     if isinstance(config, dict) and config.get("format") == 2:
         config = _flat_view(config)
     if not isinstance(config, dict) or not isinstance(config.get("algo"), str):
@@ -193,7 +229,7 @@ def load_run(run_dir: str | Path) -> Run:
                 f"{config['algo']!r}; the evaluation belongs to another run: re-run "
                 f"`cuprl evaluate --run {path}`"
             )
-    return Run(path, config, metrics, evals)
+    return Run(path, config, metrics, evals, settings)
 
 
 def _flat_view(tree: dict[str, Any]) -> dict[str, Any]:
