@@ -10,9 +10,10 @@
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
-#         teacher_maze teacher_layouts_margin
+#         teacher_maze teacher_layouts_margin distill_margin_pool4
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
+# TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
 # ALGOS="curl curl-depth" only those algorithms of image_pool4.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,7 +25,7 @@ ALL+=" image_pool4 teacher"
 ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
-ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin report"
+ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -302,6 +303,19 @@ teacher_layouts_both() { layout_teachers teacher_layouts_both 12 both; }
 # 1.5 m fits too few obstacles for the 12 validation layouts)
 teacher_layouts_margin() {
     layout_teachers teacher_layouts_margin 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.45
+}
+
+distill_margin_pool4() {  # RGB students on pool4 of a margin layout teacher (TEACHER_SEED, default 0), with
+    # the teacher's 0.1 m training margin: their episodes end where the teacher's did, so it never labels
+    # states it was not trained in
+    local teacher
+    teacher="$(realpath "$OUT")/teacher_layouts_margin/seed${TEACHER_SEED:-0}"
+    for seed in $SEEDS; do
+        train cuprl pool4 distill_margin_pool4 "$seed" 64000 --teacher "$teacher" \
+            --set env.task.training_margin_m=0.1
+        evaluate "$OUT/distill_margin_pool4/seed$seed" pool4
+        evaluate "$OUT/distill_margin_pool4/seed$seed" pool4-test
+    done
 }
 
 distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
