@@ -10,7 +10,7 @@
 #         priv_pool4 priv_distill_ft_pool4
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
-#         teacher_maze teacher_layouts_margin distill_margin_pool4
+#         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
@@ -25,7 +25,8 @@ ALL+=" image_pool4 teacher"
 ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
-ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4 report"
+ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
+ALL+=" distill_margin_looks_pool4 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -223,7 +224,8 @@ priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 ra
 }
 
 looks() {  # issue 15 §4: the image runs under random looks and each water preset, on pool4
-    for run in "$OUT"/${LOOKS_GROUP:-distill_wide_pool4}/seed*; do  # LOOKS_GROUP=distill_layouts: those
+    for seed in $SEEDS; do  # LOOKS_GROUP=distill_layouts: those
+        local run="$OUT/${LOOKS_GROUP:-distill_wide_pool4}/seed$seed"
         for look in randomize clear coastal turbid; do
             local flag=(--water "$look")
             [ "$look" = randomize ] && flag=(--randomize)
@@ -305,18 +307,24 @@ teacher_layouts_margin() {
     layout_teachers teacher_layouts_margin 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.45
 }
 
-distill_margin_pool4() {  # RGB students on pool4 of a margin layout teacher (TEACHER_SEED, default 0), with
-    # the teacher's 0.1 m training margin: their episodes end where the teacher's did, so it never labels
-    # states it was not trained in
-    local teacher
+margin_students() {  # name [--set ...]: RGB students on pool4 of a margin layout teacher (TEACHER_SEED,
+    # default 0), with the teacher's 0.1 m training margin: their episodes end where the teacher's did, so
+    # it never labels states it was not trained in; evaluated on pool4 and pool4-test, then under other looks
+    local name=$1 teacher
+    shift
     teacher="$(realpath "$OUT")/teacher_layouts_margin/seed${TEACHER_SEED:-0}"
     for seed in $SEEDS; do
-        train cuprl pool4 distill_margin_pool4 "$seed" 64000 --teacher "$teacher" \
-            --set env.task.training_margin_m=0.1
-        evaluate "$OUT/distill_margin_pool4/seed$seed" pool4
-        evaluate "$OUT/distill_margin_pool4/seed$seed" pool4-test
+        train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" --set env.task.training_margin_m=0.1 "$@"
+        evaluate "$OUT/$name/seed$seed" pool4
+        evaluate "$OUT/$name/seed$seed" pool4-test
     done
+    LOOKS_GROUP=$name looks
 }
+
+distill_margin_pool4() { margin_students distill_margin_pool4; }
+
+# the same students trained under randomized looks (SPEC 5.3 per episode: water preset, sun, light, tints)
+distill_margin_looks_pool4() { margin_students distill_margin_looks_pool4 --set env.randomization.enabled=true; }
 
 distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
     # their best.pt chosen on 4 validation layouts
