@@ -14,7 +14,7 @@
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
-# ALGOS="curl curl-depth" only those algorithms of image_pool4.
+# ALGOS="curl curl-depth" only those algorithms of image_pool4; LOOKS="randomize turbid" only those looks.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
@@ -33,6 +33,7 @@ EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
        --set schedule.checkpoint_every_steps=16000)
 SEEDS=${SEEDS:-0 1 2}
 ALGOS=${ALGOS:-depth-cuprl curl-depth curl sac-cnn-prio}
+LOOKS=${LOOKS:-randomize clear coastal turbid}
 # Random obstacle layouts around the training world (issue 15): a new one every 200 env steps, one in
 # five of them the world itself.
 LAYOUTS=(--set env.layouts.enabled=true --set env.layouts.steps_per_layout=200)
@@ -226,7 +227,7 @@ priv_pool4() {  # cuprl-priv (asymmetric critic: the critics also read the 20 ra
 looks() {  # issue 15 §4: the image runs under random looks and each water preset, on pool4
     for seed in $SEEDS; do  # LOOKS_GROUP=distill_layouts: those
         local run="$OUT/${LOOKS_GROUP:-distill_wide_pool4}/seed$seed"
-        for look in randomize clear coastal turbid; do
+        for look in $LOOKS; do
             local flag=(--water "$look")
             [ "$look" = randomize ] && flag=(--randomize)
             for scenario in air-water water-air; do
