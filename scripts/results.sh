@@ -14,7 +14,8 @@
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
-# ALGOS="curl curl-depth" only those algorithms of image_pool4; LOOKS="randomize turbid" only those looks.
+# ALGOS="curl curl-depth" only those algorithms of image_pool4; LOOKS="fixed randomize" only those looks
+# (fixed: --no-randomize, the world's own looks).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
@@ -230,6 +231,7 @@ looks() {  # issue 15 §4: the image runs under random looks and each water pres
         for look in $LOOKS; do
             local flag=(--water "$look")
             [ "$look" = randomize ] && flag=(--randomize)
+            [ "$look" = fixed ] && flag=(--no-randomize)  # the world's own looks, for runs trained randomized
             for scenario in air-water water-air; do
                 local dir="$run/eval_looks/${look}_$scenario"
                 [ -f "$dir/summary.json" ] && continue

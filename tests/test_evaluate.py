@@ -409,6 +409,51 @@ def test_randomize_sets_the_default_ranges_and_leaves_the_camera_noise():
         env_options(cfg, water="murky")
 
 
+def test_no_randomize_gives_a_run_trained_under_randomized_looks_the_fixed_ones():
+    import dataclasses
+
+    from cuprl.evaluate.run import env_options
+    from cuprl.sim.randomization import RandomizationConfig
+
+    plain = tiny_config("cuprl")
+    cfg = dataclasses.replace(
+        plain, env=dataclasses.replace(plain.env, randomization=RandomizationConfig(True))
+    )
+    assert env_options(cfg)["config"].randomization.enabled  # by default the run's own looks
+    fixed = env_options(cfg, randomize=False)["config"]
+    assert fixed.randomization == RandomizationConfig(enabled=False)
+    assert fixed == env_options(plain)["config"]  # the looks of a run trained without randomization
+    noisy = env_options(cfg, randomize=False, camera_noise=True)["config"].randomization
+    assert noisy == RandomizationConfig(enabled=False, camera_noise=True)
+    assert env_options(cfg, randomize=False, water="turbid")["config"].camera.water == "turbid"
+    with pytest.raises(ConfigError, match="the run's randomization .* leave --water out"):
+        env_options(cfg, water="turbid")
+
+
+def test_cli_no_randomize_reaches_the_evaluation(tiny_run, tmp_path):
+    out = tmp_path / "fixed"
+    assert (
+        main(
+            [
+                "evaluate",
+                "--run",
+                str(tiny_run),
+                "--scenario",
+                "air-water",
+                "--episodes",
+                "1",
+                "--max-steps",
+                "2",
+                "--out",
+                str(out),
+                "--no-randomize",
+            ]
+        )
+        == 0
+    )
+    assert json.loads((out / "summary.json").read_text())["randomize"] is False
+
+
 @pytest.mark.parametrize("algo, reads", [("sac", "no camera"), ("curl-depth", "rendered depth alone")])
 def test_looks_are_refused_for_a_policy_that_reads_no_rgb(algo, reads):
     from cuprl.evaluate.run import env_options

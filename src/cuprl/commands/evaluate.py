@@ -25,7 +25,8 @@ DESCRIPTION = (
     "and trajectories.npz into --out (default RUN/eval/<world>_<scenario>/). RGB policies (cuprl, curl) "
     "run with depth rendering off. --randomize draws each episode's look (water preset and its "
     "coefficients, sun, ambient light, material tints and textures; SPEC §5.3 at its default ranges) from "
-    "its seed; --water evaluates under one water preset instead of the run's; summary.json records both "
+    "its seed, --no-randomize keeps the world's fixed looks (also for a run trained with randomized looks); "
+    "--water evaluates under one water preset instead of the run's; summary.json records both "
     "(randomize, water). Both change the RGB image only: not for sac (no camera; nor --camera-noise) "
     "or depth-only policies. "
     "Default --world: the run's world's -test counterpart (pool4 -> "
@@ -81,9 +82,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--randomize",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="per-episode looks: water, sun, ambient light, material tints and textures (SPEC §5.3 default "
-        "ranges, seeded by the episode), for RGB policies; no camera noise (add --camera-noise)",
+        "ranges, seeded by the episode), for RGB policies; no camera noise (add --camera-noise). "
+        "--no-randomize: the fixed looks of the run's world and water, also for a run trained with "
+        "randomized looks (default: the run's own setting)",
     )
     parser.add_argument(
         "--water",

@@ -73,7 +73,7 @@ def env_options(
     jitter_m: float | None = None,
     jitter_yaw_deg: float | None = None,
     camera_noise: bool = False,
-    randomize: bool = False,
+    randomize: bool | None = None,
     water: str | None = None,
 ) -> dict[str, Any]:
     """The evaluation env's arguments for a run's :class:`~cuprl.train.RunConfig` (module docstring).
@@ -84,9 +84,10 @@ def env_options(
         jitter_m, jitter_yaw_deg: the scenario start jitter, ± m in x, y, z and ± deg in yaw (None: the
             run's, SPEC §9: 0.1 m, 5°); larger values make episodes differ more.
         camera_noise: per-step camera noise (RGB Gaussian, depth noise growing with range; SPEC §5.3).
-        randomize: per-episode appearance randomization (SPEC §5.3) at :class:`RandomizationConfig`'s
-            default ranges, whatever the run's; the camera noise stays as the run and ``camera_noise`` set
-            it.
+        randomize: True: per-episode appearance randomization (SPEC §5.3) at
+            :class:`RandomizationConfig`'s default ranges, whatever the run's; False: the fixed looks of the
+            world and water, also for a run trained with randomization; None: the run's own. The camera
+            noise stays as the run and ``camera_noise`` set it.
         water: a water preset name (:data:`cuprl.sim.water.WATER_PRESETS`) replacing the run's
             ``env.camera.water``; None keeps the run's.
 
@@ -122,6 +123,8 @@ def env_options(
             rgb_noise_std=randomization.rgb_noise_std,
             depth_noise_m_per_m2=randomization.depth_noise_m_per_m2,
         )
+    elif randomize is False:  # the world's fixed looks; the camera noise is a knob of its own
+        randomization = dataclasses.replace(randomization, enabled=False)
     camera = env.camera
     if water is not None:
         if blind:
@@ -172,7 +175,7 @@ def evaluate_run(
     jitter_m: float | None = None,
     jitter_yaw_deg: float | None = None,
     camera_noise: bool = False,
-    randomize: bool = False,
+    randomize: bool | None = None,
     water: str | None = None,
 ) -> list[RunEvaluation]:
     """Evaluate a ``cuprl train`` run's checkpoint and write one evaluation directory per scenario.
