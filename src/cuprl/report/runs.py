@@ -153,7 +153,7 @@ LAYOUTS = " (layouts)"
 """Appended to the algorithm of a run trained on random layouts, ``env.layouts`` (:attr:`Run.algo`)."""
 
 
-_GROUP = re.compile(r" \[[^\]]*\]$")
+_GROUP = re.compile(r" \[([^\]]*)\]$")  # " [group]" at the end of a label
 
 
 def base_algo(algo: str) -> str:
@@ -164,7 +164,7 @@ def base_algo(algo: str) -> str:
 def group_of(algo: str) -> str:
     """The group of a report label (:attr:`Run.group`), or ``""``."""
     found = _GROUP.search(algo)
-    return found.group(0)[2:-1] if found else ""
+    return found.group(1) if found else ""
 
 
 def world_label(world: str) -> str:
