@@ -11,6 +11,7 @@
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
+#         distill_margin_nomargin_pool4
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
@@ -27,7 +28,7 @@ ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
-ALL+=" distill_margin_looks_pool4 report"
+ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -328,6 +329,10 @@ distill_margin_pool4() { margin_students distill_margin_pool4; }
 
 # the same students trained under randomized looks (SPEC 5.3 per episode: water preset, sun, light, tints)
 distill_margin_looks_pool4() { margin_students distill_margin_looks_pool4 --set env.randomization.enabled=true; }
+
+# ablation (session 8): the same students without the student margin (their episodes collide at the SPEC's
+# 0.62 m, where the teacher's training ones collided at 0.72 m); LOOKS=" " skips the looks
+distill_margin_nomargin_pool4() { margin_students distill_margin_nomargin_pool4 --set env.task.training_margin_m=0; }
 
 distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
     # their best.pt chosen on 4 validation layouts
