@@ -11,7 +11,7 @@
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
-#         distill_margin_nomargin_pool4
+#         distill_margin_nomargin_pool4 teacher_layouts_long
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
@@ -28,7 +28,7 @@ ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
-ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 report"
+ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -309,6 +309,33 @@ teacher_layouts_both() { layout_teachers teacher_layouts_both 12 both; }
 # 1.5 m fits too few obstacles for the 12 validation layouts)
 teacher_layouts_margin() {
     layout_teachers teacher_layouts_margin 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.45
+}
+
+teacher_layouts_long() {  # the dense layout teachers of teacher_layouts_both with the cpu preset's state
+    # update (batch 256, 1 update per 16 env steps; those ran batch 64, 1 per 4): 320 000 steps, best.pt
+    # evaluated into eval_320k, then resumed to 640 000 steps (the replay restored) and evaluated again
+    local name=teacher_layouts_long
+    for seed in $SEEDS; do
+        local run="$OUT/$name/seed$seed"
+        train sac pool4 "$name" "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}" --set "env.layouts.obstacles=[6,9]" \
+            --set schedule.validation_layouts=12 --set schedule.select_by=both
+        for world in pool4 pool4-test; do
+            for scenario in air-water water-air; do
+                [ -f "$run/eval_320k/${world}_$scenario/summary.json" ] && continue
+                [ -f "$run/eval_640k_started" ] && continue  # best.pt is no longer the 320k one
+                "$CUPRL" evaluate --run "$run" --world "$world" --scenario "$scenario" --episodes 200 \
+                    --checkpoint best --device cpu --threads 1 --out "$run/eval_320k/${world}_$scenario"
+            done
+        done
+        if [ "$(tail -1 "$run/metrics.csv" | cut -d, -f1)" != 640000 ]; then
+            touch "$run/eval_640k_started"
+            "$CUPRL" train --resume "$run" --steps 640000 --device cpu --threads 1 --no-progress
+        fi
+        for world in pool4 pool4-test; do
+            evaluate "$run" "$world"
+            evaluate_last "$run" "$world"
+        done
+    done
 }
 
 margin_students() {  # name [--set ...]: RGB students on pool4 of a margin layout teacher (TEACHER_SEED,
