@@ -405,9 +405,11 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         rgb_frame = res.frames.rgb if cam.render_rgb else None
         depth_frame = res.frames.depth[:, None] if cam.render_depth else None
         if rgb_frame is not None:
-            self._rgb = _push_frame(self._rgb, rgb_frame, res.reset, self.frame_stack)
+            self._rgb = _push_frame(self._rgb, rgb_frame, res.reset, self.frame_stack, self.sim.sync_free)
         if depth_frame is not None:
-            self._depth = _push_frame(self._depth, depth_frame, res.reset, self.frame_stack)
+            self._depth = _push_frame(
+                self._depth, depth_frame, res.reset, self.frame_stack, self.sim.sync_free
+            )
         return TensorObs(self._rgb, self._depth, res.pose, rgb_frame, depth_frame, ranges)
 
     def _info(self, res: StepResult) -> dict[str, Any]:
@@ -485,17 +487,22 @@ def _numpy(t: Tensor) -> np.ndarray:
     return t.detach().cpu().numpy().copy()
 
 
-def _push_frame(stack: Tensor | None, frame: Tensor, reset: Tensor, k: int) -> Tensor:
+def _push_frame(
+    stack: Tensor | None, frame: Tensor, reset: Tensor, k: int, sync_free: bool = False
+) -> Tensor:
     """The frame stack (N, k*C, H, W) with ``frame`` (N, C, H, W) appended as the newest, oldest first.
 
     Rows in ``reset`` (N,) start over: their stack is ``frame`` repeated, with no frame from the previous
     episode. A new tensor is returned (observations handed out earlier are never modified); only the
-    reset rows are rewritten, since a full-size select over the stacks costs more than the rendering.
+    reset rows are rewritten, since a full-size select over the stacks costs more than the rendering on
+    CPU. ``sync_free`` (CUDA, :mod:`cuprl.host_reads`): the full-size select, which finds no rows on the host.
     """
     if stack is None:
         return frame.repeat(1, k, 1, 1)
     c = frame.shape[1]
     out = torch.cat([stack[:, c:], frame], 1)
+    if sync_free:
+        return torch.where(reset[:, None, None, None], frame.repeat(1, k, 1, 1), out)
     rows = reset.nonzero().flatten()
     if rows.numel():
         out[rows] = frame[rows].repeat(1, k, 1, 1)

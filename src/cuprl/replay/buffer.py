@@ -279,6 +279,7 @@ class ReplayBuffer:
         else:
             self.sampler = UniformSampler(c * num_envs, self.device)
         self.writer = RingWriter(c, num_envs, self.device)
+        self._nonempty = False  # a sample found a transition (sample's check)
         self.generator = torch.Generator(device=self.device)
         if seed is None:
             self.generator.seed()
@@ -348,6 +349,15 @@ class ReplayBuffer:
         return bytes_per_transition(
             self.cfg, self.image_hw, self.pose_dim, self.action_dim, self.num_envs, self.ranges_dim
         )
+
+    @property
+    def sync_free(self) -> bool:
+        """Sample without host reads (CUDA, :mod:`cuprl.host_reads`): the sampler's setting."""
+        return self.sampler.sync_free
+
+    @sync_free.setter
+    def sync_free(self, value: bool) -> None:
+        self.sampler.sync_free = bool(value)
 
     def __len__(self) -> int:
         """Number of valid transitions: complete stacks, none spanning an episode start."""
@@ -491,10 +501,14 @@ class ReplayBuffer:
         """
         if not isinstance(batch_size, int) or batch_size < 1:
             raise ConfigError(f"batch_size={batch_size!r} must be an integer >= 1")
-        if len(self) == 0:
-            raise ReplayError(
-                "the replay buffer holds no complete transition yet: add a reset and at least one step"
-            )
+        # Once it holds a transition it never holds none again (slots are only ever overwritten), so a
+        # sync-free buffer (CUDA, cuprl.host_reads) reads its count on the host only until then.
+        if not (self.sync_free and self._nonempty):
+            if len(self) == 0:
+                raise ReplayError(
+                    "the replay buffer holds no complete transition yet: add a reset and at least one step"
+                )
+            self._nonempty = True
         indices, weights = self.sampler.sample(batch_size, self.generator)
         return self._batch(indices, weights, out)
 
@@ -624,6 +638,7 @@ class ReplayBuffer:
         self.sampler.load_state_dict(state["sampler"])
         self.writer.load_state_dict(state["writer"])
         self.generator.set_state(state["generator"].cpu())
+        self._nonempty = False  # the loaded buffer may hold none
 
     def _shape(self) -> tuple[int, ...]:
         return (self.num_envs, *self.image_hw, self.pose_dim, self.action_dim, self.ranges_dim)

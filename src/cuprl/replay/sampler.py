@@ -19,6 +19,7 @@ import torch
 from torch import Tensor
 
 from cuprl.errors import CheckpointError
+from cuprl.host_reads import avoids_host_reads
 
 
 def combine_td_errors(td1: Tensor, td2: Tensor) -> Tensor:
@@ -97,6 +98,7 @@ class UniformSampler:
         self.capacity = int(capacity)
         self.device = torch.device(device)
         self.valid = torch.zeros(self.capacity, dtype=torch.bool, device=device)
+        self.sync_free = avoids_host_reads(self.device)
 
     @staticmethod
     def bytes_needed(capacity: int) -> int:
@@ -117,7 +119,18 @@ class UniformSampler:
             self.valid[index] = self.valid[index] & ~mask
 
     def sample(self, batch_size: int, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
-        """``(indices (B,) int64, weights (B,) float32 of ones)``; the caller ensures len > 0."""
+        """``(indices (B,) int64, weights (B,) float32 of ones)``; the caller ensures len > 0.
+
+        ``sync_free`` (CUDA, :mod:`cuprl.host_reads`): the j-th valid item for j uniform in [0, count),
+        found by a binary search of the running count, instead of listing the valid items on the host
+        (``nonzero``); the same distribution, other draws.
+        """
+        if self.sync_free:
+            running = self.valid.cumsum(0)  # (capacity,) int64: valid items up to and including each slot
+            u = torch.rand(batch_size, generator=generator, device=self.device, dtype=torch.float64)
+            j = torch.minimum((u * running[-1]).long(), running[-1] - 1)  # in [0, count)
+            index = torch.searchsorted(running, j + 1)  # the first slot whose running count reaches j + 1
+            return index, torch.ones(batch_size, dtype=torch.float32, device=self.device)
         items = self.valid.nonzero().squeeze(1)
         pick = torch.randint(items.numel(), (batch_size,), generator=generator, device=self.device)
         return items[pick], torch.ones(batch_size, dtype=torch.float32, device=self.device)
@@ -164,6 +177,7 @@ class PrioritizedSampler:
         self.valid = torch.zeros(self.capacity, dtype=torch.bool, device=device)
         self.max_priority = torch.ones((), dtype=torch.float64, device=device)
         self.sample_calls = 0
+        self.sync_free = avoids_host_reads(self.device)  # its draws read nothing on the host either way
 
     @staticmethod
     def bytes_needed(capacity: int) -> int:

@@ -21,6 +21,7 @@ from torch import Tensor
 
 from cuprl.config import check_choice, check_positive
 from cuprl.errors import ActionError, ConfigError
+from cuprl.host_reads import avoids_host_reads
 from cuprl.sim import dynamics, rng, task
 from cuprl.sim.camera import Camera, CameraConfig, Frames, encode_depth
 from cuprl.sim.dynamics import BodyState, DynamicsConfig
@@ -33,6 +34,9 @@ from cuprl.sim.world import World, load_world
 from cuprl.sim.world_checks import VehicleLimits, check_world
 
 DEPTH_SOURCES = ("render", "stereo")
+ACTION_CHECK_EVERY = 64
+"""Steps between the deferred checks for non-finite actions of a ``sync_free`` simulator (one host read
+each, :meth:`Simulator.check_actions`)."""
 
 
 @dataclass(frozen=True)
@@ -226,6 +230,9 @@ class Simulator:
     def __init__(self, cfg: SimConfig, device: torch.device | str = "cpu", world: World | None = None):
         self.cfg = cfg
         self.device = torch.device(device)
+        self.sync_free = avoids_host_reads(self.device)
+        self._bad_action_rows: Tensor | None = None  # sync-free: rows whose action was not finite, unread
+        self._unchecked_steps = 0
         self.set_world(world if world is not None else load_world(cfg.world))
         # Physics stays eager: its 20 unrolled substeps take minutes to compile for a few ms of work.
         self._physics = functools.partial(dynamics.step, cfg.dynamics, ctrl_dt_s=cfg.ctrl_dt_s)
@@ -300,8 +307,28 @@ class Simulator:
                     "Simulator.reset: the state was started in another world (set_world); reset every row"
                 )
             state = dataclasses.replace(state, appearance=self.camera.fixed_appearance(state.num_envs))
+        self.check_actions()
         state = self._reset_rows(state, mask)
         return state, self._observe(state, mask)
+
+    def check_actions(self) -> None:
+        """Raise the deferred error of a non-finite action (``sync_free``; a no-op otherwise).
+
+        Without host reads (:mod:`cuprl.host_reads`, CUDA) :meth:`step` cannot stop at the step whose
+        action was NaN or inf: it flies those rows with zero action and raises here, which runs every
+        :data:`ACTION_CHECK_EVERY` steps and at every :meth:`reset`.
+
+        Raises:
+            ActionError: naming the rows and the window of steps.
+        """
+        bad, steps = self._bad_action_rows, self._unchecked_steps
+        self._bad_action_rows, self._unchecked_steps = None, 0
+        if bad is not None and bool(bad.any()):
+            rows = bad.nonzero().flatten().tolist()
+            raise ActionError(
+                f"action had NaN or inf in env rows {rows[:10]} within the last {steps} steps (those rows "
+                "flew zero action since); actions must be finite, in [-1, 1]"
+            )
 
     def step(
         self, state: SimState, action: Tensor, reset_mask: Tensor | None = None
@@ -311,7 +338,8 @@ class Simulator:
         Args:
             state: current state.
             action: (N, 3) in [-1, 1]: [forward, yaw rate, vertical] (paper order). Values outside are
-                clipped; NaN or inf raise :class:`~cuprl.errors.ActionError`.
+                clipped; NaN or inf raise :class:`~cuprl.errors.ActionError` (with ``sync_free``, within
+                :data:`ACTION_CHECK_EVERY` steps: :meth:`check_actions`).
             reset_mask: (N,) bool rows to reset instead of step (their action is ignored).
 
         Returns:
@@ -360,10 +388,11 @@ class Simulator:
             appearance=state.appearance,
         )
         respawn = arrived & ~terminated
-        # Resampling is skipped when no row needs it (the common case); the check costs one sync.
-        if cfg.task.respawn_goal and bool(respawn.any()):
+        # Resampling is skipped when no row needs it (the common case); the check reads the mask on the
+        # host, so without host reads every step resamples and keeps the rows of the mask (same result).
+        if cfg.task.respawn_goal and (self.sync_free or bool(respawn.any())):
             stepped = self._respawn_goals(stepped, respawn)
-        if not bool(reset_mask.any()):  # the common case: every row stepped, its distances are known
+        if not self.sync_free and not bool(reset_mask.any()):  # common: every row stepped, distances known
             obs = self._observe(stepped, reset_mask, known=(dist, clearance))
             return stepped, dataclasses.replace(
                 obs, reward=reward, terminated=terminated, truncated=truncated, event=event
@@ -388,6 +417,13 @@ class Simulator:
             raise ActionError(
                 f"action must have shape ({n}, 3) (forward, yaw rate, vertical); got {tuple(action.shape)}"
             )
+        if self.sync_free:  # no host read: fly the bad rows with zero action, raise in check_actions
+            finite = torch.isfinite(action).all(-1)
+            bad = ~finite if self._bad_action_rows is None else self._bad_action_rows | ~finite
+            self._bad_action_rows, self._unchecked_steps = bad, self._unchecked_steps + 1
+            if self._unchecked_steps >= ACTION_CHECK_EVERY:
+                self.check_actions()
+            return torch.where(finite[:, None], action, 0.0).clamp(-1.0, 1.0)
         if not bool(torch.isfinite(action).all()):
             bad = (~torch.isfinite(action)).any(-1).nonzero().flatten().tolist()
             raise ActionError(
