@@ -11,7 +11,7 @@
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
-#         distill_margin_nomargin_pool4 teacher_layouts_long
+#         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
@@ -28,7 +28,7 @@ ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
-ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long report"
+ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -334,6 +334,24 @@ teacher_layouts_long() {  # the dense layout teachers of teacher_layouts_both wi
         for world in pool4 pool4-test; do
             evaluate "$run" "$world"
             evaluate_last "$run" "$world"
+        done
+    done
+}
+
+diagnose_pool4_test() {  # the 9 dense layout teachers' best.pt on pool4-test with a round central column
+    # (docs/results/worlds/pool4-test-round.toml: same gaps, no corner), and on pool4-test with the
+    # paper's 1000-step episodes instead of the cpu preset's 400
+    for group in teacher_layouts_val teacher_layouts_both teacher_layouts_margin; do
+        for seed in 0 1 2; do
+            local run="$OUT/$group/seed$seed"
+            for scenario in air-water water-air; do
+                [ -f "$run/eval_round/$scenario/summary.json" ] || "$CUPRL" evaluate --run "$run" \
+                    --world docs/results/worlds/pool4-test-round.toml --scenario "$scenario" --episodes 200 \
+                    --checkpoint best --device cpu --threads 1 --out "$run/eval_round/$scenario"
+                [ -f "$run/eval_1000/pool4-test_$scenario/summary.json" ] || "$CUPRL" evaluate --run "$run" \
+                    --world pool4-test --scenario "$scenario" --episodes 200 --max-steps 1000 --checkpoint best \
+                    --device cpu --threads 1 --out "$run/eval_1000/pool4-test_$scenario"
+            done
         done
     done
 }
