@@ -36,11 +36,18 @@ def seek(pose: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
     return (action + noise).clamp(-1, 1)
 
 
-def make(world: str, sync_free: bool, **kwargs):
+def make(world: str, sync_free: bool | None, device: str = "cpu", **kwargs):
+    """The vector env of 6 rows; ``sync_free`` None: the device's own choice."""
     env = gymnasium.make_vec(
-        "cuprl/HUAUVNav-v0", num_envs=6, vectorization_mode="vector_entry_point", world=world, **kwargs
+        "cuprl/HUAUVNav-v0",
+        num_envs=6,
+        vectorization_mode="vector_entry_point",
+        world=world,
+        device=device,
+        **kwargs,
     )
-    env.sim.sync_free = sync_free
+    if sync_free is not None:
+        env.sim.sync_free = sync_free
     return env
 
 
@@ -75,9 +82,9 @@ def test_the_sync_free_env_gives_the_cpu_paths_results_exactly(world, kwargs):
         assert torch.equal(ra, rb) and torch.equal(ta, tb) and torch.equal(ua, ub)
 
 
-def _one_training_step(algo: str, env_kwargs: dict, batch: int = 16):
+def _one_training_step(algo: str, env_kwargs: dict, batch: int = 16, device: str = "cpu"):
     """env, replay and agent as the loop builds them, sync-free; yields the reads of each phase."""
-    env = make("pool4", True, **env_kwargs)
+    env = make("pool4", True if device == "cpu" else None, device, **env_kwargs)
     spec = env.observation_spec
     small = {"batch_size": batch, "hidden_dim": 32}
     if spec.camera:
@@ -85,11 +92,12 @@ def _one_training_step(algo: str, env_kwargs: dict, batch: int = 16):
     else:
         small.update(range_beams=spec.range_beams)
     cfg = dataclasses.replace(algorithm_config(algo), **small)
-    agent = Agent.for_spec(cfg, spec, seed=0)
+    agent = Agent.for_spec(cfg, spec, device, seed=0)
     stores = {"store_rgb": spec.rgb, "store_depth": spec.depth}
     replay_cfg = ReplayConfig(capacity=400, prioritized=cfg.prioritized, **stores)
-    replay = ReplayBuffer.for_spec(replay_cfg, spec, 6, "cpu", seed=0)
-    replay.sync_free = True
+    replay = ReplayBuffer.for_spec(replay_cfg, spec, 6, device, seed=0)
+    if device == "cpu":
+        replay.sync_free = True
     obs, _ = env.reset_tensor(seed=0)
     replay.add(obs)
     for step in range(12):
@@ -119,6 +127,17 @@ def test_a_state_agent_training_step_reads_nothing_on_the_host():
 
 def test_an_image_agent_training_step_reads_only_the_cameras_surface_reshade():
     for phases in _one_training_step("cuprl", {"image_size": 16, "max_episode_steps": 5}):
+        for name, reads in phases.items():
+            left = {key: n for key, n in reads.counts.items() if not key[1].startswith(CAMERA_RESHADE)}
+            assert not left, (name, left)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+@pytest.mark.parametrize("algo", ["sac", "cuprl"])
+def test_on_cuda_a_training_step_reads_nothing_but_the_cameras_reshade(algo, monkeypatch):
+    monkeypatch.delenv("CUPRL_HOST_READS", raising=False)
+    kwargs = {"image_size": 16} if algo == "cuprl" else {"range_sensor": True, "camera": False}
+    for phases in _one_training_step(algo, {**kwargs, "max_episode_steps": 5}, device="cuda"):
         for name, reads in phases.items():
             left = {key: n for key, n in reads.counts.items() if not key[1].startswith(CAMERA_RESHADE)}
             assert not left, (name, left)
