@@ -329,7 +329,7 @@ teacher_layouts_long() {  # the dense layout teachers of teacher_layouts_both wi
         done
         if [ "$(tail -1 "$run/metrics.csv" | cut -d, -f1)" != 640000 ]; then
             touch "$run/eval_640k_started"
-            "$CUPRL" train --resume "$run" --steps 640000 --device cpu --threads 1 --no-progress
+            "$CUPRL" train --resume "$run" --steps 640000 --threads 1 --no-progress
         fi
         for world in pool4 pool4-test; do
             evaluate "$run" "$world"
