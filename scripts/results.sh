@@ -11,7 +11,7 @@
 #         priv_ft_wide_pool4 ablations_wide looks teacher_layouts_try1 teacher_layouts teacher_layouts_dense
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
-#         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test
+#         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
@@ -28,7 +28,7 @@ ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
-ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test report"
+ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -79,6 +79,13 @@ sac_pool4_b256() {  # state sac on pool4 with 4x fewer, 4x larger updates: batch
         train sac pool4 sac_pool4_b256 "$seed" 160000 "${EVERY[@]}" --set agent.batch_size=256 \
             --set schedule.update_ratio=0.0625
         evaluate "$OUT/sac_pool4_b256/seed$seed" pool4
+    done
+}
+
+sac_pool4_k32() {  # sac_pool4_b256 with 32 envs instead of 16 (the same 1 update per 16 env steps): faster?
+    for seed in $SEEDS; do
+        train sac pool4 sac_pool4_k32 "$seed" 160000 "${EVERY[@]}" --set schedule.num_envs=32
+        evaluate "$OUT/sac_pool4_k32/seed$seed" pool4
     done
 }
 
