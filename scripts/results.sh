@@ -12,6 +12,7 @@
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
 #         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32
+#         distill_maze
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
@@ -28,7 +29,7 @@ ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
-ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 report"
+ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 distill_maze report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -360,6 +361,18 @@ diagnose_pool4_test() {  # the 9 dense layout teachers' best.pt on pool4-test wi
                     --device cpu --threads 1 --out "$run/eval_1000/pool4-test_$scenario"
             done
         done
+    done
+}
+
+distill_maze() {  # cuprl students on maze of the tilted-rows maze teacher (TEACHER_SEED, default 0: the three
+    # tie at 100 / 100 % on maze and the rule takes the lowest seed); the student's env runs the teacher's
+    # range sensor (three rows) for the labels only; 64 000 steps, evaluated on maze and maze-test
+    local teacher
+    teacher="$(realpath "$OUT")/teacher_maze_rows/seed${TEACHER_SEED:-0}"
+    for seed in $SEEDS; do
+        train cuprl maze distill_maze "$seed" 64000 --teacher "$teacher" "${ROWS[@]}"
+        evaluate "$OUT/distill_maze/seed$seed" maze
+        evaluate "$OUT/distill_maze/seed$seed" maze-test
     done
 }
 
