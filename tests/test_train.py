@@ -119,6 +119,35 @@ def test_seeded_runs_are_identical(tmp_path):
     assert a == b
 
 
+def test_evaluations_leave_the_training_as_it_was(tmp_path):
+    """More or fewer evaluation episodes, or none, change the eval/ columns only: deterministic actions
+    draw nothing from the agent's generator (a check that some of them differ keeps this honest)."""
+    runs = {}
+    for name, sets in (
+        ("none", ["schedule.eval_every_steps=1000"]),
+        ("few", []),
+        ("many", ["schedule.eval_episodes=6", "schedule.scenario_episodes=3"]),
+    ):
+        cfg = make_config(
+            "tiny",
+            [*TINY, "schedule.eval_every_steps=20", *sets],
+            algo="cuprl",
+            world="empty",
+            steps=80,
+            seed=0,
+            device="cpu",
+        )
+        train(cfg, tmp_path / name, progress=False)
+        runs[name] = _rows(tmp_path / name)
+    training = lambda rows: [  # noqa: E731
+        {k: v for k, v in r.items() if k.startswith(("train/", "episode/")) or k == "step"} for r in rows
+    ]
+    assert training(runs["few"]) == training(runs["many"]) == training(runs["none"])
+    assert any(r["train/critic_loss"] for r in runs["few"])
+    evals = lambda rows: [r.get("eval/return") for r in rows]  # noqa: E731
+    assert evals(runs["few"]) != evals(runs["many"])
+
+
 def test_cli_train_and_resume(tmp_path, capsys):
     out = str(tmp_path / "cli")
     base = ["train", "--algo", "sac-cnn-prio", "--world", "empty", "--seed", "1", "--out", out]

@@ -184,17 +184,25 @@ class Actor(nn.Module):
         pose: Tensor,
         generator: torch.Generator | None = None,
         compute_log_pi: bool = True,
-    ) -> tuple[Tensor, Tensor, Tensor | None, Tensor]:
+        sample: bool = True,
+    ) -> tuple[Tensor, Tensor | None, Tensor | None, Tensor]:
         """Policy on trunk features ``h`` (B, flat_dim) and ``pose`` (B, P).
+
+        Args:
+            sample: draw the sample (and its log π); False draws nothing from ``generator``, so that
+                deterministic actions (evaluation, a teacher's labels) leave the training's stream alone.
 
         Returns:
             ``(mu, pi, log_pi, log_std)``: the deterministic action tanh(μ) (B, A) in (−1, 1), a
-            reparameterized sample tanh(μ + σ·ε) (B, A) with ε drawn from ``generator``, its log
-            probability (B, 1) (None unless ``compute_log_pi``), and log σ (B, A) in [min, max].
+            reparameterized sample tanh(μ + σ·ε) (B, A) with ε drawn from ``generator`` (None without
+            ``sample``), its log probability (B, 1) (None unless ``sample`` and ``compute_log_pi``), and
+            log σ (B, A) in [min, max].
         """
         mu, log_std = self.trunk(torch.cat([self.head(h), pose], dim=-1)).chunk(2, dim=-1)
         log_std = torch.tanh(log_std)
         log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (log_std + 1)
+        if not sample:
+            return torch.tanh(mu), None, None, log_std
         noise = torch.randn(mu.shape, generator=generator, device=mu.device, dtype=mu.dtype)
         u = mu + noise * log_std.exp()
         log_pi = squash_log_prob(noise, log_std, u) if compute_log_pi else None

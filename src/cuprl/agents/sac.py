@@ -296,29 +296,31 @@ class Agent:
                 read, so ``cuprl`` acts from RGB and pose alone (paper §5) —, ``depth`` (B, k, H, W)
                 uint8 for depth policies, ``ranges`` (B, R) float metres for ``sac`` (the env's
                 ``range_sensor=True`` observation; scaled by ``1 / range_max_m`` inside the networks).
-            deterministic: tanh(μ) (evaluation) instead of a sample drawn from the agent's generator.
+            deterministic: tanh(μ) (evaluation), drawing nothing from the agent's generator, instead of a
+                sample drawn from it.
 
         Returns:
             (B, A) float32 actions in (−1, 1), on the agent's device.
         """
-        mu, pi, _ = self._policy(obs)
+        mu, pi, _ = self._policy(obs, sample=not deterministic)
         return mu if deterministic else pi
 
     @torch.no_grad()
     def policy_labels(self, obs: Any) -> PolicyLabels:
         """The policy's deterministic action and log σ on ``obs`` (read as :meth:`act` reads it): what a
         teacher gives its student to imitate."""
-        mu, _, log_std = self._policy(obs)
+        mu, _, log_std = self._policy(obs, sample=False)
         return PolicyLabels(mu, log_std)
 
-    def _policy(self, obs: Any) -> tuple[Tensor, Tensor, Tensor]:
-        """(tanh μ, a sample, log σ) of the policy on an observation (centre-cropped where it crops)."""
+    def _policy(self, obs: Any, sample: bool = True) -> tuple[Tensor, Tensor | None, Tensor]:
+        """(tanh μ, a sample or None, log σ) of the policy on an observation (centre-cropped where it
+        crops); without ``sample`` nothing is drawn from the agent's generator."""
         pose = self._tensor(_get(obs, "pose"), "pose").to(torch.float32)
         x = self._policy_obs(obs, next_obs=False, batch=pose.shape[0])
         if self.cfg.crop_size is not None:
             x = center_crop(x, self.cfg.crop_size)
         h = self.critic.encoder.forward_conv(x)
-        mu, pi, _, log_std = self.actor(h, pose, generator=self.generator, compute_log_pi=False)
+        mu, pi, _, log_std = self.actor(h, pose, self.generator, compute_log_pi=False, sample=sample)
         return mu, pi, log_std
 
     def _tensor(self, x: Any, name: str) -> Tensor:
