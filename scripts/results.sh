@@ -57,13 +57,19 @@ train() {  # algo world name seed steps [--set ...]
         --device cpu --threads 1 --no-progress --out "$OUT/$name/seed$seed" "$@"
 }
 
-evaluate_last() {  # run_dir world: the last checkpoint, both scenarios, into run_dir/eval_last
+evaluate_scenarios() {  # run_dir world dir checkpoint [evaluate args...]: both scenarios, 200 episodes each,
+    # into run_dir/dir/<world>_<scenario> (a world file by its name without .toml); each skipped when there
+    local run=$1 world=$2 dir=$3 checkpoint=$4 name
+    shift 4
+    name=$(basename "$world" .toml)
     for scenario in air-water water-air; do
-        [ -f "$1/eval_last/$2_$scenario/summary.json" ] && continue
-        "$CUPRL" evaluate --run "$1" --world "$2" --scenario "$scenario" --episodes 200 --checkpoint last \
-            --device cpu --threads 1 --out "$1/eval_last/$2_$scenario"
+        [ -f "$run/$dir/${name}_$scenario/summary.json" ] && continue
+        "$CUPRL" evaluate --run "$run" --world "$world" --scenario "$scenario" --episodes 200 \
+            --checkpoint "$checkpoint" --device cpu --threads 1 --out "$run/$dir/${name}_$scenario" "$@"
     done
 }
+
+evaluate_last() { evaluate_scenarios "$1" "$2" eval_last last; }  # run_dir world: the last checkpoint
 
 evaluate() {  # run_dir world
     [ -f "$1/eval/$2/summary.json" ] && return 0
@@ -328,12 +334,8 @@ teacher_layouts_long() {  # the dense layout teachers of teacher_layouts_both wi
         train sac pool4 "$name" "$seed" 320000 "${EVERY[@]}" "${LAYOUTS[@]}" --set "env.layouts.obstacles=[6,9]" \
             --set schedule.validation_layouts=12 --set schedule.select_by=both
         for world in pool4 pool4-test; do
-            for scenario in air-water water-air; do
-                [ -f "$run/eval_320k/${world}_$scenario/summary.json" ] && continue
-                [ -f "$run/eval_640k_started" ] && continue  # best.pt is no longer the 320k one
-                "$CUPRL" evaluate --run "$run" --world "$world" --scenario "$scenario" --episodes 200 \
-                    --checkpoint best --device cpu --threads 1 --out "$run/eval_320k/${world}_$scenario"
-            done
+            [ -f "$run/eval_640k_started" ] && continue  # best.pt is no longer the 320k one
+            evaluate_scenarios "$run" "$world" eval_320k best
         done
         if [ "$(tail -1 "$run/metrics.csv" | cut -d, -f1)" != 640000 ]; then
             touch "$run/eval_640k_started"
@@ -352,14 +354,8 @@ diagnose_pool4_test() {  # the 9 dense layout teachers' best.pt on pool4-test wi
     for group in teacher_layouts_val teacher_layouts_both teacher_layouts_margin; do
         for seed in 0 1 2; do
             local run="$OUT/$group/seed$seed"
-            for scenario in air-water water-air; do
-                [ -f "$run/eval_round/$scenario/summary.json" ] || "$CUPRL" evaluate --run "$run" \
-                    --world docs/results/worlds/pool4-test-round.toml --scenario "$scenario" --episodes 200 \
-                    --checkpoint best --device cpu --threads 1 --out "$run/eval_round/$scenario"
-                [ -f "$run/eval_1000/pool4-test_$scenario/summary.json" ] || "$CUPRL" evaluate --run "$run" \
-                    --world pool4-test --scenario "$scenario" --episodes 200 --max-steps 1000 --checkpoint best \
-                    --device cpu --threads 1 --out "$run/eval_1000/pool4-test_$scenario"
-            done
+            evaluate_scenarios "$run" docs/results/worlds/pool4-test-round.toml eval_round best
+            evaluate_scenarios "$run" pool4-test eval_1000 best --max-steps 1000
         done
     done
 }
