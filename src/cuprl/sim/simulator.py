@@ -423,8 +423,8 @@ class Simulator:
             self._bad_action_rows, self._unchecked_steps = bad, self._unchecked_steps + 1
             if self._unchecked_steps >= ACTION_CHECK_EVERY:
                 self.check_actions()
-            return torch.where(finite[:, None], action, 0.0).clamp(-1.0, 1.0)
-        if not bool(torch.isfinite(action).all()):
+            action = torch.where(finite[:, None], action, 0.0)
+        elif not bool(torch.isfinite(action).all()):
             bad = (~torch.isfinite(action)).any(-1).nonzero().flatten().tolist()
             raise ActionError(
                 f"action has NaN or inf in env rows {bad[:10]}; actions must be finite, in [-1, 1]"
