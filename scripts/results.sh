@@ -12,7 +12,8 @@
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
 #         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32
-#         distill_maze
+#         distill_maze cuprl_maze distill_margin_nocl_pool4 distill_margin_uniform_pool4
+#         distill_margin_shift_pool4 distill_margin_curriculum_pool4
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
@@ -29,7 +30,9 @@ ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
-ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 distill_maze report"
+ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 distill_maze"
+ALL+=" cuprl_maze distill_margin_nocl_pool4 distill_margin_uniform_pool4 distill_margin_shift_pool4"
+ALL+=" distill_margin_curriculum_pool4 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -394,6 +397,27 @@ distill_margin_looks_pool4() { margin_students distill_margin_looks_pool4 --set 
 # ablation (session 8): the same students without the student margin (their episodes collide at the SPEC's
 # 0.62 m, where the teacher's training ones collided at 0.72 m); LOOKS=" " skips the looks
 distill_margin_nomargin_pool4() { margin_students distill_margin_nomargin_pool4 --set env.task.training_margin_m=0; }
+
+# issue 15 §3, the ablation per ingredient (session 9): the margin students of distill_margin_pool4 without the
+# contrastive loss (its weight 0: the depth keys are still rendered and encoded, so the time per step is the
+# same), without prioritized replay (alpha 0: exactly uniform, importance weights 1), with DrQ's random shift
+# beside the contrastive loss, and with the transition curriculum; LOOKS=" " skips the looks
+distill_margin_nocl_pool4() { margin_students distill_margin_nocl_pool4 --set agent.contrastive_weight=0; }
+distill_margin_uniform_pool4() { margin_students distill_margin_uniform_pool4 --set replay.alpha=0; }
+distill_margin_shift_pool4() {
+    margin_students distill_margin_shift_pool4 --set agent.augment=shift --set agent.shift_px=2
+}
+distill_margin_curriculum_pool4() {
+    margin_students distill_margin_curriculum_pool4 --set env.task.transition_fraction=0.25
+}
+
+cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
+    for seed in $SEEDS; do
+        train cuprl maze cuprl_maze "$seed" 64000
+        evaluate "$OUT/cuprl_maze/seed$seed" maze
+        evaluate "$OUT/cuprl_maze/seed$seed" maze-test
+    done
+}
 
 distill_layouts_val() {  # RGB students of the validation-selected layout teacher's seed 0, on the dense layouts,
     # their best.pt chosen on 4 validation layouts
