@@ -27,7 +27,7 @@ from cuprl.agents import (
 from cuprl.agents.contrastive import ContrastiveHead, crop_offsets
 from cuprl.bench.agent import benchmark_update, synthetic_batch
 from cuprl.envs.huauv_nav import TensorObs
-from cuprl.errors import CheckpointError, ConfigError
+from cuprl.errors import CheckpointError, ConfigError, ShapeError
 from cuprl.replay import ReplayBuffer, ReplayConfig
 
 PX, CROP, B, POSE, ACT = 24, 20, 8, 4, 3
@@ -125,6 +125,26 @@ def test_encoder_flat_size_is_inferred_by_a_dummy_pass() -> None:
         side = (px - 3) // 2 + 1 - 2 * (layers - 1)  # first conv stride 2, then stride-1 3x3 convs
         assert enc.flat_dim == 32 * side * side
         assert enc(torch.zeros(2, 9, px, px, dtype=torch.uint8)).shape == (2, 50)
+
+
+@pytest.mark.parametrize("channels_last", [True, False])
+@pytest.mark.parametrize(
+    "frames, repeat, dtype", [(3, 3, torch.uint8), (2, 3, torch.float32), (4, 2, torch.uint8)]
+)
+def test_a_repeated_stack_folded_into_the_first_convolution_gives_the_same_features(
+    frames: int, repeat: int, dtype: torch.dtype, channels_last: bool
+) -> None:
+    torch.manual_seed(0)
+    enc = PixelEncoder(frames * repeat, 20, num_layers=2, num_filters=8, channels_last=channels_last)
+    for p in enc.parameters():  # the delta-orthogonal init leaves most first-layer taps zero
+        torch.nn.init.normal_(p, std=0.2)
+    x = torch.randint(0, 256, (5, frames, 20, 20), dtype=torch.uint8)
+    x = x if dtype == torch.uint8 else x.float() / 255.0
+    torch.testing.assert_close(
+        enc.forward_conv(x, repeat=repeat), enc.forward_conv(x.repeat_interleave(repeat, 1))
+    )
+    with pytest.raises(ShapeError, match="repeated"):
+        enc.forward_conv(x, repeat=repeat + 1)
 
 
 # ---------------------------------------------------------------------- networks and targets

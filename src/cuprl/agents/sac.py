@@ -16,9 +16,11 @@ Usage with the replay buffer (the training loop is ``cuprl.train``'s job)::
 1. *Views* (no network): crops drawn from the agent's generator — the query/critic view of s, the key
    view, and s'. ``cuprl``: the RGB stack of s and the depth stack of the same step (one shared window
    when cropping); same-modality pairs: two independent crops of the stack of s.
-2. *Target and key, forward only* (``no_grad``): the target encoder runs **once on the concatenation**
-   [s' ; key view] (same weights: as in CURL the key encoder *is* the target critic's encoder; for
-   ``cuprl`` the depth stack is replicated to the RGB-shaped 9 channels, ref code). From its trunk
+2. *Target and key, forward only* (``no_grad``): the target encoder runs on s' and on the key view
+   (same weights: as in CURL the key encoder *is* the target critic's encoder), once on their
+   concatenation for same-modality pairs; for ``cuprl`` the depth stack stands for its frames
+   repeated to the RGB-shaped 9 channels (ref code), which the first convolution folds into its
+   weights instead of building the repeated stack (``PixelEncoder.forward_conv``'s ``repeat``). From its trunk
    output on s': the target Q heads and — **reordering 1** (``next_action_features="target"``) — the
    actor's next action a' ~ π(·|s'), computed on the *target* trunk instead of a second, online pass on
    s' (CURL). The target conv is the online one lagged by Polyak averaging (τ_enc = 0.05). Cost: 2F
@@ -518,8 +520,9 @@ class Agent:
             return encoder.forward_conv(next_obs), None
         if self.depth_encoder_target is not None:
             return encoder.forward_conv(next_obs), self.depth_encoder_target(key_obs)
-        if self.cfg.contrastive == "rgb-depth":  # ref code: each depth frame repeated to 3 channels
-            key_obs = key_obs.repeat_interleave(3, dim=1)
+        if self.cfg.contrastive == "rgb-depth":  # ref code: each depth frame repeated to 3 channels,
+            # which the first convolution folds into its weights (PixelEncoder.forward_conv's repeat)
+            return encoder.forward_conv(next_obs), encoder.head(encoder.forward_conv(key_obs, repeat=3))
         b = next_obs.shape[0]
         h = encoder.forward_conv(torch.cat([next_obs, key_obs], dim=0))
         return h[:b], encoder.head(h[b:])
