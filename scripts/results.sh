@@ -12,7 +12,7 @@
 #         distill_layouts teacher_layouts_val distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
 #         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32
-#         distill_maze cuprl_maze distill_margin_nocl_pool4 distill_margin_uniform_pool4
+#         distill_maze cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4
 #         distill_margin_shift_pool4 distill_margin_curriculum_pool4
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
@@ -31,7 +31,7 @@ ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 pri
 ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layouts teacher_layouts_val"
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
 ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 distill_maze"
-ALL+=" cuprl_maze distill_margin_nocl_pool4 distill_margin_uniform_pool4 distill_margin_shift_pool4"
+ALL+=" cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4 distill_margin_shift_pool4"
 ALL+=" distill_margin_curriculum_pool4 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
@@ -402,6 +402,9 @@ distill_margin_nomargin_pool4() { margin_students distill_margin_nomargin_pool4 
 # contrastive loss (its weight 0: the depth keys are still rendered and encoded, so the time per step is the
 # same), without prioritized replay (alpha 0: exactly uniform, importance weights 1), with DrQ's random shift
 # beside the contrastive loss, and with the transition curriculum; LOOKS=" " skips the looks
+# issue 12 (session 9): the same students with their best.pt chosen on 16 episodes per scenario instead of 4
+# (each evaluation flies the same jittered starts, so 4 episodes can rank an early policy first)
+distill_margin_sel16_pool4() { margin_students distill_margin_sel16_pool4 --set schedule.scenario_episodes=16; }
 distill_margin_nocl_pool4() { margin_students distill_margin_nocl_pool4 --set agent.contrastive_weight=0; }
 distill_margin_uniform_pool4() { margin_students distill_margin_uniform_pool4 --set replay.alpha=0; }
 distill_margin_shift_pool4() {
