@@ -74,8 +74,8 @@ evaluate_scenarios() {  # run_dir world dir checkpoint [evaluate args...]: both 
 
 evaluate_last() { evaluate_scenarios "$1" "$2" eval_last last; }  # run_dir world: the last checkpoint
 
-evaluate() {  # run_dir world
-    [ -f "$1/eval/$2/summary.json" ] && return 0
+evaluate() {  # run_dir world: both scenarios (into run_dir/eval/<world>_<scenario>), skipped when both are there
+    [ -f "$1/eval/${2}_air-water/summary.json" ] && [ -f "$1/eval/${2}_water-air/summary.json" ] && return 0
     "$CUPRL" evaluate --run "$1" --world "$2" --episodes 200 --checkpoint best --device cpu --threads 1
 }
 
