@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import threading
 
 import pytest
 import torch
@@ -146,6 +147,42 @@ def test_evaluations_leave_the_training_as_it_was(tmp_path):
     assert any(r["train/critic_loss"] for r in runs["few"])
     evals = lambda rows: [r.get("eval/return") for r in rows]  # noqa: E731
     assert evals(runs["few"]) != evals(runs["many"])
+
+
+def test_the_overlapped_env_step_is_seeded_and_stores_after_the_updates(tmp_path, monkeypatch):
+    """``schedule.overlap_env_step``: the envs step in a second thread; the run equals one that steps
+    them in the loop's own thread in the same order (updates, then store), and differs from the paper's
+    order (store, then update), whose updates sample the newest transitions."""
+    from concurrent.futures import Future
+
+    from cuprl.train import loop
+
+    threads = []
+
+    class Recording(loop.ThreadPoolExecutor):
+        def submit(self, fn, /, *args, **kwargs):
+            return super().submit(lambda: (threads.append(threading.current_thread().name), fn(*args))[1])
+
+    class Inline(loop.ThreadPoolExecutor):  # the same order, no thread
+        def submit(self, fn, /, *args, **kwargs):
+            future = Future()
+            future.set_result(fn(*args, **kwargs))
+            return future
+
+    runs = {}
+    for name, executor in (("thread", Recording), ("inline", Inline), ("paper", None)):
+        monkeypatch.setattr(loop, "ThreadPoolExecutor", executor or loop.ThreadPoolExecutor)
+        sets = [*TINY, f"schedule.overlap_env_step={str(executor is not None).lower()}"]
+        cfg = make_config("tiny", sets, algo="cuprl", world="empty", steps=60, seed=0, device="cpu")
+        train(cfg, tmp_path / name, progress=False)
+        runs[name] = [
+            {k: v for k, v in r.items() if k.startswith(("train/", "eval/", "episode/"))}
+            for r in _rows(tmp_path / name)
+        ]
+    assert threads and all(name.startswith("cuprl-env") for name in threads)
+    assert runs["thread"] == runs["inline"]
+    assert any(r["train/critic_loss"] for r in runs["thread"])
+    assert runs["thread"] != runs["paper"]
 
 
 def test_cli_train_and_resume(tmp_path, capsys):

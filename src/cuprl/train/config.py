@@ -97,6 +97,11 @@ class Schedule:
         log_every_steps: env steps between CSV / TensorBoard rows *(ours: 250)*.
         checkpoint_every_steps: env steps between checkpoints *(ours: 10 000)*; one is also written at
             the end, and ``best.pt`` whenever an evaluation beats the best one so far.
+        overlap_env_step: step the training envs in a second thread while the agent updates *(ours,
+            issue 12 §1: on a CPU the update runs on one core and the env step waited beside it)*; the
+            updates of a vector step then sample the replay before that step's K transitions are
+            stored, which they see from the next vector step on. False: the paper's order (act, step,
+            store, update). The results stay seeded and deterministic either way.
         save_replay: with each checkpoint, also save the replay (frames, priorities, cursor) as
             ``replay.pt`` when the disk has room for it, so that ``--resume`` continues the same
             experiment (issue 12 §7); else a resume refills the replay with random actions, and
@@ -115,11 +120,13 @@ class Schedule:
     select_by: str = "scenarios"
     log_every_steps: int = 250
     checkpoint_every_steps: int = 10_000
+    overlap_env_step: bool = False
     save_replay: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.save_replay, bool):
-            raise ConfigError(f"schedule.save_replay={self.save_replay!r} must be true or false")
+        for name in ("overlap_env_step", "save_replay"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"schedule.{name}={getattr(self, name)!r} must be true or false")
         positive = ("steps", "num_envs", "eval_every_steps", "eval_episodes", "log_every_steps")
         positive += ("checkpoint_every_steps",)
         counts = ("random_steps", "update_after_steps", "scenario_episodes", "validation_layouts")

@@ -26,6 +26,9 @@ so far the agent is also saved as ``best.pt``; ``schedule.select_by`` says what 
 world's scenarios (``scenarios``: mean scenario success when logged, else ``eval/success``; ties broken
 by ``eval/return``), the validation layouts (``validation``) or the mean of both (``both``).
 
+Overlap: with ``schedule.overlap_env_step`` the envs step in a second thread while the agent makes the
+vector step's updates, which then sample the replay before that step's transitions are stored.
+
 Distillation: with a ``teacher`` (``cfg.teacher.run``), the teacher's mixture acts while it teaches and
 every update is given its labels (:mod:`cuprl.train.teacher`); the random-action warm-up is skipped.
 
@@ -50,6 +53,7 @@ import os
 import random
 import time
 from collections.abc import Callable, Mapping
+from concurrent.futures import Executor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -186,6 +190,7 @@ class _Run:
         self.action_gen.manual_seed(cfg.seed + 2)
         self.step, self.updates, self.csv_rows, self.elapsed_s = 0, 0, 0, 0.0
         self.update_credit = 0.0
+        self.worker: Executor | None = None  # overlap_env_step's env thread (_env_worker)
         self.best_score: tuple[float, float] | None = None  # best.pt's rank (_score), None before any
         self.env_seed = cfg.seed
         if state is None:
@@ -213,13 +218,21 @@ class _Run:
         while self.step < s.steps:
             with t("act"):
                 action = self._act(obs)
-            with t("env_step"):
-                obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
+            if s.overlap_env_step:  # the envs step while the agent updates; their transitions after
+                pending = self._env_worker().submit(self.env.step_tensor, action)
+                self.step += k
+                self._update(self._updates_due())
+                with t("env_step"):  # what of the env step the updates did not hide
+                    obs, reward, terminated, truncated, _ = pending.result()
+            else:
+                with t("env_step"):
+                    obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
             with t("replay_add"):
                 self.replay.add(obs, action, reward, terminated, truncated)
                 self.episodes.track(reward, terminated, truncated)
-            self.step += k
-            self._update(self._updates_due())
+            if not s.overlap_env_step:
+                self.step += k
+                self._update(self._updates_due())
             evaluate = _crossed(self.step, k, s.eval_every_steps)
             if evaluate:
                 with t("evaluate"):
@@ -233,6 +246,12 @@ class _Run:
                     self._maybe_keep_best()
                 if self.bar is not None:
                     self.bar.update(self.step, self.last)
+
+    def _env_worker(self) -> Executor:
+        """The thread that steps the training envs with ``schedule.overlap_env_step`` (made at first use)."""
+        if self.worker is None:
+            self.worker = ThreadPoolExecutor(1, "cuprl-env")
+        return self.worker
 
     def _start(self):
         """Reset the training env and store the reset. On resume, restore the saved replay, or refill it
@@ -466,6 +485,8 @@ class _Run:
         }
 
     def close(self) -> None:
+        if self.worker is not None:
+            self.worker.shutdown()
         if self.bar is not None:
             self.bar.close()
         self.csv.close()
