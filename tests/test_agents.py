@@ -25,7 +25,6 @@ from cuprl.agents import (
     random_crop,
 )
 from cuprl.agents.contrastive import ContrastiveHead, crop_offsets
-from cuprl.agents.sac import PolicyLabels
 from cuprl.bench.agent import benchmark_update, synthetic_batch
 from cuprl.envs.huauv_nav import TensorObs
 from cuprl.errors import CheckpointError, ConfigError, ShapeError
@@ -244,21 +243,6 @@ def test_seeded_agents_are_identical(algo: str) -> None:
     assert torch.equal(a.act(obs), b.act(obs))
     other = make_agent(algo, seed=4)
     assert any(not torch.equal(x, y) for x, y in zip(params(a.actor), params(other.actor)))
-
-
-@pytest.mark.parametrize("algo, overrides", VARIANTS)
-def test_the_target_in_a_second_thread_gives_the_same_updates(algo: str, overrides: dict) -> None:
-    a = make_agent(algo, seed=3, **overrides)
-    b = make_agent(algo, seed=3, target_thread=True, **overrides)
-    batch = batch_for(a)
-    labels = PolicyLabels(torch.tanh(batch.action), torch.full_like(batch.action, -1.0))
-    for step in range(4):  # the last two distil: the behaviour-cloning term draws from the generator too
-        teacher = labels if step >= 2 else None
-        assert a.update(batch, step, teacher=teacher) == b.update(batch, step, teacher=teacher)
-    for ma, mb in zip(all_modules(a), all_modules(b)):
-        assert_same(params(ma), params(mb))
-    assert b._target_worker is not None
-    a.load_state_dict(b.state_dict())  # a setting of how it runs, not of what it learns
 
 
 @pytest.mark.parametrize("algo, overrides", VARIANTS)

@@ -127,9 +127,6 @@ class AgentConfig:
             (distillation, :mod:`cuprl.train.teacher`): the squared error of the actor's mean action and
             log σ to the teacher's, back-propagated into the actor *and* the encoder. While labels are
             given the actor learns from them only (no SAC actor loss, α is held).
-        target_thread: compute the critic target and the contrastive keys (the target encoder's
-            forward) in a second thread while this one runs the online encoder *(ours, issue 12 §1: on
-            a CPU each update's convolutions run on one core)*; the same numbers as without it.
     """
 
     algo: str = "cuprl"
@@ -169,7 +166,6 @@ class AgentConfig:
     augment: str = "none"
     shift_px: int = 4
     bc_weight: float = 1.0
-    target_thread: bool = False
 
     def __post_init__(self) -> None:
         check_choice("AgentConfig.algo", self.algo, (*ALGORITHMS, "custom"))
@@ -178,7 +174,7 @@ class AgentConfig:
         check_choice("AgentConfig.key_encoder", self.key_encoder, KEY_ENCODERS)
         check_choice("AgentConfig.next_action_features", self.next_action_features, NEXT_ACTION_FEATURES)
         check_choice("AgentConfig.augment", self.augment, AUGMENTATIONS)
-        for name in ("prioritized", "channels_last", "privileged_critic", "target_thread"):
+        for name in ("prioritized", "channels_last", "privileged_critic"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"AgentConfig.{name}={getattr(self, name)!r} must be true or false")
         ints = ("actor_update_every", "target_update_every", "batch_size", "hidden_dim", "feature_dim")

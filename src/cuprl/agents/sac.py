@@ -37,8 +37,6 @@ Usage with the replay buffer (the training loop is ``cuprl.train``'s job)::
    trunk is therefore the pre-step one, the Q heads the post-step ones. The actor loss backpropagates
    into the actor's parameters only (``backward(inputs=...)``), so it can never train the encoder.
 5. *Targets* (every ``target_update_every``): Polyak Q heads (τ 0.01) and encoder (τ 0.05).
-   With ``target_thread`` step 2 runs in a second thread beside step 3's forward pass (the same
-   numbers: step 2 alone draws from the generator in between).
 6. *Priorities*: ``combine_td_errors(δ1, δ2)`` = (|δ1| + |δ2|) / 2, no sign cancellation; the buffer
    adds ε.
 
@@ -61,7 +59,6 @@ import copy
 import dataclasses
 import math
 from collections.abc import Mapping
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
 import torch
@@ -85,8 +82,6 @@ from cuprl.errors import CheckpointError, ConfigError, ShapeError
 from cuprl.replay import combine_td_errors
 
 STATE_FORMAT = 1
-RUN_ONLY_KEYS = ("target_thread",)
-"""AgentConfig keys that change how an update runs, not what it computes: a state loads whatever they are."""
 BC_LOG_STD_WEIGHT = 0.01
 """Weight of the log σ error beside the mean-action error in the behaviour-cloning term (log σ spans
 [−10, 2], the actions (−1, 1)); it keeps the student's exploration noise near the teacher's for RL
@@ -167,7 +162,6 @@ class Agent:
         else:
             self.generator.manual_seed(int(seed) + 1)
         self._build_optimizers()
-        self._target_worker: ThreadPoolExecutor | None = None
 
     # ------------------------------------------------------------------ construction
 
@@ -410,19 +404,25 @@ class Agent:
         priv, next_priv = self._privileged(batch)
         out: dict[str, Tensor] = {}
 
-        discount = getattr(batch, "discount", None)  # n-step returns: γ^m per transition
-        gamma = cfg.discount if discount is None else discount.to(self.device, torch.float32).reshape(-1, 1)
-        # 2. target and key: forward only (in the second thread with target_thread, beside step 3's forward)
-        target = (next_obs, key_obs, next_pose, next_priv, reward, not_done, gamma)
-        pending = self._worker().submit(self._target_q, *target) if cfg.target_thread else None
-        target_q, k = self._target_q(*target) if pending is None else (None, None)
+        # 2. target and key: forward only
+        with torch.no_grad():
+            h_next, k = self._target_and_key(next_obs, key_obs)
+            h_act = (
+                self.critic.encoder.forward_conv(next_obs) if cfg.next_action_features == "online" else h_next
+            )
+            _, next_action, next_log_pi, _ = self.actor(h_act, next_pose, generator=self.generator)
+            z_next = self.critic_target.encoder.head(h_next)
+            tq1, tq2 = self.critic_target.q(z_next, next_pose, next_action, next_priv)
+            discount = getattr(batch, "discount", None)  # n-step returns: γ^m per transition
+            gamma = (
+                cfg.discount if discount is None else discount.to(self.device, torch.float32).reshape(-1, 1)
+            )
+            target_q = reward + not_done * gamma * (torch.min(tq1, tq2) - self.alpha * next_log_pi)
 
         # 3. online encoder once: critic loss + contrastive loss, one backward, one encoder step
         h = self.critic.encoder.forward_conv(obs)
         z = self.critic.encoder.head(h)
         q1, q2 = self.critic.q(z, pose, action, priv)
-        if pending is not None:
-            target_q, k = pending.result()
         loss, td1, td2 = critic_loss(q1, q2, target_q, weights)
         out["train/critic_loss"] = loss.detach()
         if self.contrastive is not None:
@@ -459,34 +459,6 @@ class Agent:
         out["train/alpha"] = self.alpha
         values = torch.stack([v.detach().reshape(()).float() for v in out.values()])
         return dict(zip(out, values.tolist() if sync else values.unbind())), td_abs  # tolist: one sync
-
-    @torch.no_grad()
-    def _target_q(
-        self,
-        next_obs: Tensor,
-        key_obs: Tensor | None,
-        next_pose: Tensor,
-        next_priv: Tensor | None,
-        reward: Tensor,
-        not_done: Tensor,
-        gamma: Tensor | float,
-    ) -> tuple[Tensor, Tensor | None]:
-        """Step 2 of the update: the critic target y (B, 1) and the contrastive keys (B, F) or None. It
-        draws a′'s noise from the agent's generator, and nothing else of step 3 draws from it, so it
-        may run beside step 3 (``target_thread``)."""
-        h_next, k = self._target_and_key(next_obs, key_obs)
-        online = self.cfg.next_action_features == "online"
-        h_act = self.critic.encoder.forward_conv(next_obs) if online else h_next
-        _, next_action, next_log_pi, _ = self.actor(h_act, next_pose, generator=self.generator)
-        z_next = self.critic_target.encoder.head(h_next)
-        tq1, tq2 = self.critic_target.q(z_next, next_pose, next_action, next_priv)
-        return reward + not_done * gamma * (torch.min(tq1, tq2) - self.alpha * next_log_pi), k
-
-    def _worker(self) -> ThreadPoolExecutor:
-        """``target_thread``'s thread (made at first use, ended with the agent)."""
-        if self._target_worker is None:
-            self._target_worker = ThreadPoolExecutor(1, "cuprl-target")
-        return self._target_worker
 
     def _privileged(self, batch: Any) -> tuple[Tensor | None, Tensor | None]:
         """The critics' privileged vectors of s and s' (scaled ranges), or (None, None)."""
@@ -621,7 +593,7 @@ class Agent:
         mine = dataclasses.asdict(self.cfg)
         # Keys added since the checkpoint was written take their defaults, which keep the old behaviour.
         added = {f.name: f.default for f in dataclasses.fields(AgentConfig) if f.name not in config}
-        config = {**added, **config, **{k: mine[k] for k in RUN_ONLY_KEYS}}
+        config = {**added, **config}
         if config != mine or dims != (self.pose_dim, self.action_dim):
             diff = sorted(k for k in mine if config.get(k) != mine[k])
             raise CheckpointError(
