@@ -11,36 +11,16 @@ Usage: .venv/bin/python scripts/layout_stats.py [LAYOUTS]   (default 30 layouts 
 """
 
 import dataclasses
-import math
 import sys
 
 import numpy as np
 import torch
 
 from cuprl.sim.geometry import SceneGeometry
-from cuprl.sim.layouts import LayoutConfig, random_layout
+from cuprl.sim.layouts import LayoutConfig, random_layout, side_points
 from cuprl.sim.world import load_world
 
 RADIUS = 0.62  # the SPEC's collision radius
-
-
-def side_points(ob, count: int = 256) -> torch.Tensor:
-    """(count, 3) points on an obstacle's side at its centre height: a cylinder's circle, a box's four
-    sides turned by its yaw."""
-    x, y, z = ob.center
-    if hasattr(ob, "radius"):
-        a = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
-        xy = np.stack([x + ob.radius * np.cos(a), y + ob.radius * np.sin(a)], 1)
-    else:
-        hx, hy, _ = ob.half_extents
-        t = np.linspace(-1.0, 1.0, count // 4)
-        local = np.concatenate(
-            [np.stack([np.full_like(t, s * hx), t * hy], 1) for s in (-1, 1)]
-            + [np.stack([t * hx, np.full_like(t, s * hy)], 1) for s in (-1, 1)]
-        )
-        c, s = math.cos(ob.rpy[2]), math.sin(ob.rpy[2])
-        xy = local @ np.array([[c, s], [-s, c]]) + (x, y)
-    return torch.tensor(np.concatenate([xy, np.full((len(xy), 1), z)], 1), dtype=torch.float32)
 
 
 def nearest_gaps(world) -> list[float]:
@@ -50,7 +30,7 @@ def nearest_gaps(world) -> list[float]:
     for k, ob in enumerate(world.obstacles):
         others = dataclasses.replace(world, obstacles=world.obstacles[:k] + world.obstacles[k + 1 :])
         geo = SceneGeometry.from_world(others)
-        pts = side_points(ob)
+        pts = torch.tensor(side_points(ob, 256), dtype=torch.float32)
         gaps.append(float(torch.minimum(geo.wall_sdf(pts), geo.obstacle_sdf(pts)).min()))
     return gaps
 

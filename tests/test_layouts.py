@@ -7,7 +7,6 @@ footprint circles the sampler places obstacles by.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import gymnasium
 import numpy as np
@@ -21,7 +20,7 @@ from cuprl.envs.config import EnvConfig
 from cuprl.errors import ConfigError
 from cuprl.sim.camera import CameraConfig
 from cuprl.sim.geometry import SceneGeometry
-from cuprl.sim.layouts import LayoutConfig, random_layout
+from cuprl.sim.layouts import LayoutConfig, random_layout, side_points
 from cuprl.sim.simulator import SimConfig, Simulator
 from cuprl.sim.task import TaskConfig
 from cuprl.sim.world import Box, Cylinder, load_world
@@ -35,24 +34,6 @@ def drawn(seed: int, index: int, cfg: LayoutConfig = ON):
     return random_layout(POOL4, cfg, seed, index)
 
 
-def outline(ob, points: int = 64) -> np.ndarray:
-    """(points, 3) points on an obstacle's side at the height of its centre."""
-    a = np.linspace(0.0, 2.0 * math.pi, points, endpoint=False)
-    cx, cy, cz = ob.center
-    if isinstance(ob, Cylinder):
-        xy = np.stack([cx + ob.radius * np.cos(a), cy + ob.radius * np.sin(a)], 1)
-    else:  # a box turned by its yaw: points along its four sides
-        hx, hy, _ = ob.half_extents
-        t = np.linspace(-1.0, 1.0, points // 4)
-        local = np.concatenate(
-            [np.stack([np.full_like(t, s * hx), t * hy], 1) for s in (-1, 1)]
-            + [np.stack([t * hx, np.full_like(t, s * hy)], 1) for s in (-1, 1)]
-        )
-        c, s = math.cos(ob.rpy[2]), math.sin(ob.rpy[2])
-        xy = local @ np.array([[c, s], [-s, c]]) + (cx, cy)
-    return np.concatenate([xy, np.full((len(xy), 1), cz)], 1)
-
-
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**40), index=st.integers(0, 10_000))
 def test_drawn_obstacles_keep_the_gap_from_each_other_and_the_walls(seed, index):
@@ -61,7 +42,7 @@ def test_drawn_obstacles_keep_the_gap_from_each_other_and_the_walls(seed, index)
     assert lo <= len(world.obstacles) <= hi
     geometry = SceneGeometry.from_world(world)
     for k, ob in enumerate(world.obstacles):
-        points = torch.tensor(outline(ob), dtype=torch.float32)
+        points = torch.tensor(side_points(ob), dtype=torch.float32)
         assert float(geometry.wall_sdf(points).min()) >= ON.gap_m - 1e-4
         others = dataclasses.replace(world, obstacles=world.obstacles[:k] + world.obstacles[k + 1 :])
         free = SceneGeometry.from_world(others).obstacle_sdf(points)

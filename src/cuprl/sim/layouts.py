@@ -224,6 +224,26 @@ def _draw(
     )
 
 
+def side_points(obstacle: Box | Cylinder, count: int = 64) -> np.ndarray:
+    """(count, 3) points on a layout obstacle's side at the height of its centre: a cylinder's circle,
+    or a box's four sides turned by its yaw (``count // 4`` each). For measuring gaps with the exact SDF
+    (``tests/test_layouts.py``, ``scripts/layout_stats.py``)."""
+    cx, cy, cz = obstacle.center
+    if isinstance(obstacle, Cylinder):
+        a = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
+        xy = np.stack([cx + obstacle.radius * np.cos(a), cy + obstacle.radius * np.sin(a)], 1)
+    else:
+        hx, hy, _ = obstacle.half_extents
+        t = np.linspace(-1.0, 1.0, count // 4)
+        local = np.concatenate(
+            [np.stack([np.full_like(t, s * hx), t * hy], 1) for s in (-1, 1)]
+            + [np.stack([t * hx, np.full_like(t, s * hy)], 1) for s in (-1, 1)]
+        )
+        c, s = math.cos(obstacle.rpy[2]), math.sin(obstacle.rpy[2])
+        xy = local @ np.array([[c, s], [-s, c]]) + (cx, cy)
+    return np.concatenate([xy, np.full((len(xy), 1), cz)], 1)
+
+
 def validation_layouts(
     base: World, cfg: LayoutConfig, count: int, limits: VehicleLimits | None = None
 ) -> list[World]:
