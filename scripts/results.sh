@@ -13,10 +13,12 @@
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
 #         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32
 #         distill_maze cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4
-#         distill_margin_shift_pool4 distill_margin_curriculum_pool4
+#         distill_margin_shift_pool4 distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_pool4
+#         distill_margin_b_curriculum_pool4 priv_pool4_64k
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
-# TEACHER_SEED=2 picks the teacher of distill_margin_pool4;
+# TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
+# group of the margin students (the groups distill_margin_b_* set it);
 # ALGOS="curl curl-depth" only those algorithms of image_pool4; LOOKS="fixed randomize" only those looks
 # (fixed: --no-randomize, the world's own looks).
 set -euo pipefail
@@ -32,7 +34,8 @@ ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layout
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
 ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 distill_maze"
 ALL+=" cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4 distill_margin_shift_pool4"
-ALL+=" distill_margin_curriculum_pool4 report"
+ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_pool4 distill_margin_b_curriculum_pool4"
+ALL+=" priv_pool4_64k report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -380,7 +383,7 @@ margin_students() {  # name [--set ...]: RGB students on pool4 of a margin layou
     # it never labels states it was not trained in; evaluated on pool4 and pool4-test, then under other looks
     local name=$1 teacher
     shift
-    teacher="$(realpath "$OUT")/teacher_layouts_margin/seed${TEACHER_SEED:-0}"
+    teacher="$(realpath "$OUT")/${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}"
     for seed in $SEEDS; do
         train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" --set env.task.training_margin_m=0.1 "$@"
         evaluate "$OUT/$name/seed$seed" pool4
@@ -412,6 +415,27 @@ distill_margin_shift_pool4() {
 }
 distill_margin_curriculum_pool4() {
     margin_students distill_margin_curriculum_pool4 --set env.task.transition_fraction=0.25
+}
+
+# session 10: the margin teacher retrained at a later commit (its runs of session 7 were not kept; the same
+# command, after session 8's generator fix, gives another seeded teacher), its students with the recipe of
+# distill_margin_pool4 (the control) and with the transition curriculum (a quarter of the training episodes
+# start just under the surface, their first goal in the air), paired: the same teacher and commit
+teacher_layouts_margin_b() {
+    layout_teachers teacher_layouts_margin_b 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.45
+}
+distill_margin_b_pool4() { TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_pool4; }
+distill_margin_b_curriculum_pool4() {
+    TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_curriculum_pool4 \
+        --set env.task.transition_fraction=0.25
+}
+
+priv_pool4_64k() {  # issue 15 §3: the asymmetric critic (cuprl-priv) without a teacher, the students' budget
+    for seed in $SEEDS; do
+        train cuprl-priv pool4 priv_pool4_64k "$seed" 64000
+        evaluate "$OUT/priv_pool4_64k/seed$seed" pool4
+        evaluate "$OUT/priv_pool4_64k/seed$seed" pool4-test
+    done
 }
 
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
