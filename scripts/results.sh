@@ -13,8 +13,9 @@
 #         teacher_maze teacher_layouts_margin distill_margin_pool4 distill_margin_looks_pool4
 #         distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32
 #         distill_maze cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4
-#         distill_margin_shift_pool4 distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_pool4
-#         distill_margin_b_curriculum_pool4 priv_pool4_64k
+#         distill_margin_shift_pool4 distill_margin_curriculum_pool4 teacher_layouts_margin_b
+#         distill_margin_b_shift_pool4 distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4
+#         priv_pool4_64k
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
@@ -34,7 +35,8 @@ ALL+=" teacher_layouts_try1 teacher_layouts teacher_layouts_dense distill_layout
 ALL+=" distill_layouts_val teacher_layouts_both teacher_fov distill_fov_pool4 teacher_maze teacher_layouts_margin distill_margin_pool4"
 ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_long diagnose_pool4_test sac_pool4_k32 distill_maze"
 ALL+=" cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4 distill_margin_shift_pool4"
-ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_pool4 distill_margin_b_curriculum_pool4"
+ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_shift_pool4"
+ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
 ALL+=" priv_pool4_64k report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
@@ -418,16 +420,24 @@ distill_margin_curriculum_pool4() {
 }
 
 # session 10: the margin teacher retrained at a later commit (its runs of session 7 were not kept; the same
-# command, after session 8's generator fix, gives another seeded teacher), its students with the recipe of
-# distill_margin_pool4 (the control) and with the transition curriculum (a quarter of the training episodes
-# start just under the surface, their first goal in the air), paired: the same teacher and commit
+# command, after session 8's generator fix, gives another seeded teacher), and its students with the recipe
+# of distill_margin_shift_pool4 (the control: session 9's best), with the transition curriculum beside it (a
+# quarter of the training episodes start just under the surface, their first goal in the air), and with half
+# the updates (1 per 8 env steps instead of 4); paired: the same teacher and commit
 teacher_layouts_margin_b() {
     layout_teachers teacher_layouts_margin_b 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.45
 }
-distill_margin_b_pool4() { TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_pool4; }
-distill_margin_b_curriculum_pool4() {
-    TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_curriculum_pool4 \
+SHIFT=(--set agent.augment=shift --set agent.shift_px=2)
+distill_margin_b_shift_pool4() {
+    TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_shift_pool4 "${SHIFT[@]}"
+}
+distill_margin_b_shift_curriculum_pool4() {
+    TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_shift_curriculum_pool4 "${SHIFT[@]}" \
         --set env.task.transition_fraction=0.25
+}
+distill_margin_b_shift_r8_pool4() {
+    TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_shift_r8_pool4 "${SHIFT[@]}" \
+        --set schedule.update_ratio=0.125
 }
 
 priv_pool4_64k() {  # issue 15 §3: the asymmetric critic (cuprl-priv) without a teacher, the students' budget
