@@ -15,7 +15,7 @@
 #         distill_maze cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4
 #         distill_margin_shift_pool4 distill_margin_curriculum_pool4 teacher_layouts_margin_b
 #         distill_margin_b_shift_pool4 distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4
-#         priv_pool4_64k
+#         priv_pool4_64k priv_shift_pool4_64k
 #         (issue 15); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
@@ -37,7 +37,7 @@ ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_
 ALL+=" cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4 distill_margin_shift_pool4"
 ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_shift_pool4"
 ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
-ALL+=" priv_pool4_64k report"
+ALL+=" priv_pool4_64k priv_shift_pool4_64k report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -445,6 +445,14 @@ priv_pool4_64k() {  # issue 15 §3: the asymmetric critic (cuprl-priv) without a
         train cuprl-priv pool4 priv_pool4_64k "$seed" 64000
         evaluate "$OUT/priv_pool4_64k/seed$seed" pool4
         evaluate "$OUT/priv_pool4_64k/seed$seed" pool4-test
+    done
+}
+
+priv_shift_pool4_64k() {  # the same with DrQ's random shift (2 px) beside the contrastive loss: no teacher
+    for seed in $SEEDS; do
+        train cuprl-priv pool4 priv_shift_pool4_64k "$seed" 64000 "${SHIFT[@]}"
+        evaluate "$OUT/priv_shift_pool4_64k/seed$seed" pool4
+        evaluate "$OUT/priv_shift_pool4_64k/seed$seed" pool4-test
     done
 }
 
