@@ -386,6 +386,9 @@ margin_students() {  # name [--set ...]: RGB students on pool4 of a margin layou
     local name=$1 teacher
     shift
     teacher="$(realpath "$OUT")/${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}"
+    # a teacher not trained in OUT: its best.pt kept in the repository (teacher_layouts_margin_b seed 0)
+    local kept="docs/results/runs/${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}"
+    [ ! -f "$teacher/best.pt" ] && [ -f "$kept/best.pt" ] && teacher="$(realpath "$kept")"
     for seed in $SEEDS; do
         train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" --set env.task.training_margin_m=0.1 "$@"
         evaluate "$OUT/$name/seed$seed" pool4
