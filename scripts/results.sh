@@ -56,6 +56,8 @@ FOV=(--set env.range_sensor.fov_deg=77)
 # Three rows of 20 beams, tilted 20 deg down, level and 20 deg up: a scan that sees the mazes' horizontal beams.
 ROWS=(--set "env.range_sensor.elevations_deg=[-20,0,20]")
 EVERY_4K=(--set schedule.eval_every_steps=4000 --set schedule.checkpoint_every_steps=4000)
+# DrQ's random shift of every training view by up to 2 pixels (issue 15), beside the contrastive loss.
+SHIFT=(--set agent.augment=shift --set agent.shift_px=2)
 
 train() {  # algo world name seed steps [--set ...]
     local algo=$1 world=$2 name=$3 seed=$4 steps=$5
@@ -224,8 +226,7 @@ priv_ft_wide_pool4() {  # the same from the conservative teacher
 }
 
 ablations_wide() {  # one seed each: the conservative teacher's student with DrQ's shift, with the curriculum
-    train cuprl pool4 distill_wide_shift_pool4 0 48000 --teacher "$OUT/teacher_wide/seed0" \
-        --set agent.augment=shift --set agent.shift_px=2
+    train cuprl pool4 distill_wide_shift_pool4 0 48000 --teacher "$OUT/teacher_wide/seed0" "${SHIFT[@]}"
     train cuprl pool4 distill_wide_transition_pool4 0 48000 --teacher "$OUT/teacher_wide/seed0" \
         --set env.task.transition_fraction=0.25
     evaluate "$OUT/distill_wide_shift_pool4/seed0" pool4
@@ -383,11 +384,11 @@ distill_maze() {  # cuprl students on maze of the tilted-rows maze teacher (TEAC
 margin_students() {  # name [--set ...]: RGB students on pool4 of a margin layout teacher (TEACHER_SEED,
     # default 0), with the teacher's 0.1 m training margin: their episodes end where the teacher's did, so
     # it never labels states it was not trained in; evaluated on pool4 and pool4-test, then under other looks
-    local name=$1 teacher
+    local name=$1 run="${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}" teacher
     shift
-    teacher="$(realpath "$OUT")/${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}"
+    teacher="$(realpath "$OUT")/$run"
     # a teacher not trained in OUT: its best.pt kept in the repository (teacher_layouts_margin_b seed 0)
-    local kept="docs/results/runs/${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}"
+    local kept="docs/results/runs/$run"
     [ ! -f "$teacher/best.pt" ] && [ -f "$kept/best.pt" ] && teacher="$(realpath "$kept")"
     for seed in $SEEDS; do
         train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" --set env.task.training_margin_m=0.1 "$@"
@@ -415,9 +416,7 @@ distill_margin_nomargin_pool4() { margin_students distill_margin_nomargin_pool4 
 distill_margin_sel16_pool4() { margin_students distill_margin_sel16_pool4 --set schedule.scenario_episodes=16; }
 distill_margin_nocl_pool4() { margin_students distill_margin_nocl_pool4 --set agent.contrastive_weight=0; }
 distill_margin_uniform_pool4() { margin_students distill_margin_uniform_pool4 --set replay.alpha=0; }
-distill_margin_shift_pool4() {
-    margin_students distill_margin_shift_pool4 --set agent.augment=shift --set agent.shift_px=2
-}
+distill_margin_shift_pool4() { margin_students distill_margin_shift_pool4 "${SHIFT[@]}"; }
 distill_margin_curriculum_pool4() {
     margin_students distill_margin_curriculum_pool4 --set env.task.transition_fraction=0.25
 }
@@ -430,7 +429,6 @@ distill_margin_curriculum_pool4() {
 teacher_layouts_margin_b() {
     layout_teachers teacher_layouts_margin_b 12 both --set env.task.training_margin_m=0.1 --set env.layouts.gap_m=1.45
 }
-SHIFT=(--set agent.augment=shift --set agent.shift_px=2)
 distill_margin_b_shift_pool4() {
     TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_shift_pool4 "${SHIFT[@]}"
 }
@@ -443,21 +441,19 @@ distill_margin_b_shift_r8_pool4() {
         --set schedule.update_ratio=0.125
 }
 
-priv_pool4_64k() {  # issue 15 §3: the asymmetric critic (cuprl-priv) without a teacher, the students' budget
+priv_runs() {  # name [--set ...]: cuprl-priv on pool4 without a teacher, the students' budget (64 000 steps),
+    # evaluated on pool4 and pool4-test
+    local name=$1 seed
+    shift
     for seed in $SEEDS; do
-        train cuprl-priv pool4 priv_pool4_64k "$seed" 64000
-        evaluate "$OUT/priv_pool4_64k/seed$seed" pool4
-        evaluate "$OUT/priv_pool4_64k/seed$seed" pool4-test
+        train cuprl-priv pool4 "$name" "$seed" 64000 "$@"
+        evaluate "$OUT/$name/seed$seed" pool4
+        evaluate "$OUT/$name/seed$seed" pool4-test
     done
 }
-
-priv_shift_pool4_64k() {  # the same with DrQ's random shift (2 px) beside the contrastive loss: no teacher
-    for seed in $SEEDS; do
-        train cuprl-priv pool4 priv_shift_pool4_64k "$seed" 64000 "${SHIFT[@]}"
-        evaluate "$OUT/priv_shift_pool4_64k/seed$seed" pool4
-        evaluate "$OUT/priv_shift_pool4_64k/seed$seed" pool4-test
-    done
-}
+# issue 15 §3: the asymmetric critic (the critics also read the 20 range beams), and with DrQ's shift beside it
+priv_pool4_64k() { priv_runs priv_pool4_64k; }
+priv_shift_pool4_64k() { priv_runs priv_shift_pool4_64k "${SHIFT[@]}"; }
 
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
     for seed in $SEEDS; do
