@@ -85,11 +85,51 @@ def test_beams_span_the_fov_from_right_to_left_centred_on_the_heading():
         ({"elevations_deg": (0.0, 95.0)}, "elevations_deg"),
         ({"elevations_deg": ("up",)}, "elevations_deg"),
         ({"elevations_deg": 10.0}, "elevations_deg"),
+        ({"rays_per_beam": 0}, "rays_per_beam"),
+        ({"rays_per_beam": True}, "rays_per_beam"),
     ],
 )
 def test_bad_sensor_settings_are_config_errors(changes, match):
     with pytest.raises(ConfigError, match=match):
         RangeSensorConfig(**changes)
+
+
+# ---------------------------------------------------------------------- rays per beam (a sector minimum)
+def test_the_rays_of_a_beam_spread_evenly_over_its_sector():
+    cfg = RangeSensorConfig(beams=3, fov_deg=90, rays_per_beam=3)
+    step = math.pi / 4
+    expected = [a + o for a in (-step, 0.0, step) for o in (-step / 3, 0.0, step / 3)]
+    np.testing.assert_allclose(cfg.ray_angles_rad(), expected, atol=1e-12)
+    assert cfg.readings == 3  # the reading stays a beam long
+    assert RangeSensorConfig().ray_angles_rad() == RangeSensorConfig().beam_angles_rad()
+
+
+@settings(max_examples=25, deadline=None)
+@given(x=st.floats(-3.8, 3.8), y=st.floats(-3.8, 3.8), yaw=st.floats(-math.pi, math.pi), k=st.integers(2, 5))
+def test_a_beam_reads_the_nearest_of_its_rays_against_single_rays(x, y, yaw, k):
+    # The naive reference: one single-ray sensor per ray, turned to the ray's angle.
+    world = "pool4-test"  # boxes and cylinders
+    many = sensor(world, rays_per_beam=k)
+    single = sensor(world, beams=1)
+    reading = read(many, x, y, 1.0, yaw)
+    rays = np.array([read(single, x, y, 1.0, yaw + a)[0] for a in many.cfg.ray_angles_rad()])
+    np.testing.assert_allclose(reading, rays.reshape(20, k).min(axis=1), atol=1e-4)
+    if k % 2:  # an odd count keeps the beam's own ray: never farther than the plain laser
+        assert np.all(reading <= read(sensor(world), x, y, 1.0, yaw) + 1e-5)
+
+
+def test_a_corner_between_two_beams_is_seen_by_the_beams_rays():
+    # A 1 m box whose corner points at the sensor 1.5 m ahead, between beams 9 and 10 (-7.1 / +7.1 deg):
+    # the plain beams pass beside the corner and read the faces behind it; 9 rays per beam see it.
+    corner = Box(
+        center=(1.5 + 0.5 * math.sqrt(2), 0.0, 1.85),
+        half_extents=(0.5, 0.5, 3.15),
+        rpy=(0.0, 0.0, math.pi / 4),
+    )
+    plain = read(sensor("empty", corner), 0.0, 0.0, 1.0, 0.0)
+    fine = read(sensor("empty", corner, rays_per_beam=9), 0.0, 0.0, 1.0, 0.0)
+    assert plain[9:11].min() > 1.6
+    np.testing.assert_allclose(fine[9:11].min(), 1.5, atol=0.03)  # the nearest ray: 0.8 deg off
 
 
 # ---------------------------------------------------------------------- closed forms

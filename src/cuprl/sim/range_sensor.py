@@ -18,6 +18,13 @@ about +z in the ENU world frame); a single beam points straight ahead. With the 
 270 deg the step is 270/19 = 14.2 deg, so no beam points exactly ahead: beams 9 and 10 lie at
 -7.1 and +7.1 deg.
 
+Ours: with ``rays_per_beam`` k > 1 each beam reads the nearest of k rays spread evenly over its own
+sector (the ``step_deg`` around its angle, ray j at ``a_i + ((j + 0.5) / k - 0.5) * step``), a scan
+min-pooled per sector. A single ray per beam can miss what lies between two beams: a box's corner
+between two rays 14 deg apart reads as far as the faces behind it (docs/results.md, "Why the layout
+teachers miss pool4-test"); k rays narrow that blind wedge k times while the reading stays ``beams``
+long. k = 1 is the ref code's laser.
+
 What the beams see: the obstacles and the arena walls, never the water surface (the ref code's laser
 is a Gazebo ray sensor, which hits collision geometry only, and the surface has none), the floor (the
 level beams never reach it) or the goal marker (a visual-only model in the ref code). Over the top of
@@ -57,6 +64,8 @@ class RangeSensorConfig:
             ones and misses read ``max_m``.
         elevations_deg: deg above the horizontal of each row of ``beams`` beams (negative: down), in
             reading order *(ours; ref code: one level row, ``(0.0,)``)*.
+        rays_per_beam: rays cast per beam, spread over the beam's sector; the beam reads the nearest
+            *(ours; ref code: 1)*.
     """
 
     enabled: bool = False
@@ -65,12 +74,16 @@ class RangeSensorConfig:
     min_m: float = 0.5
     max_m: float = 10.0
     elevations_deg: tuple[float, ...] = (0.0,)
+    rays_per_beam: int = 1
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise ConfigError(f"RangeSensorConfig.enabled={self.enabled!r} must be true or false")
         if not isinstance(self.beams, int) or isinstance(self.beams, bool) or not 1 <= self.beams <= 4096:
             raise ConfigError(f"RangeSensorConfig.beams={self.beams!r} must be an integer in [1, 4096]")
+        k = self.rays_per_beam
+        if not isinstance(k, int) or isinstance(k, bool) or not 1 <= k <= 64:
+            raise ConfigError(f"RangeSensorConfig.rays_per_beam={k!r} must be an integer in [1, 64]")
         if not isinstance(self.fov_deg, (int, float)) or not 0.0 <= self.fov_deg <= 360.0:
             raise ConfigError(f"RangeSensorConfig.fov_deg={self.fov_deg!r} must be a number in [0, 360] deg")
         rows = self.elevations_deg
@@ -106,6 +119,13 @@ class RangeSensorConfig:
         step = math.radians(self.step_deg)
         return tuple(-half + i * step for i in range(self.beams)) if self.beams > 1 else (0.0,)
 
+    def ray_angles_rad(self) -> tuple[float, ...]:
+        """rad, every ray's angle from the heading, beam by beam (beam 0's ``rays_per_beam`` rays first,
+        right to left); the beams' own angles when ``rays_per_beam`` is 1."""
+        k, step = self.rays_per_beam, math.radians(self.step_deg)
+        offsets = [((j + 0.5) / k - 0.5) * step for j in range(k)]
+        return tuple(a + o for a in self.beam_angles_rad() for o in offsets)
+
 
 class RangeSensor:
     """Reads N range sensors of one world at once.
@@ -123,15 +143,18 @@ class RangeSensor:
         self.cfg = cfg
         self.device = torch.device(device)
         # float64 angles, then float32 components: beams symmetric about the heading stay exact mirrors.
-        angles = torch.tensor(cfg.beam_angles_rad(), dtype=torch.float64, device=self.device)
-        self.angles = angles.to(torch.float32)
+        self.angles = torch.tensor(cfg.beam_angles_rad(), dtype=torch.float64, device=self.device).to(
+            torch.float32
+        )
+        angles = torch.tensor(cfg.ray_angles_rad(), dtype=torch.float64, device=self.device)
         rows = torch.tensor(cfg.elevations_deg, dtype=torch.float64, device=self.device).deg2rad()
-        # Row r's beam i, in the body frame: cos e_r (cos a_i, sin a_i) horizontally, sin e_r up; flattened
+        # Row r's ray i, in the body frame: cos e_r (cos a_i, sin a_i) horizontally, sin e_r up; flattened
         # row by row. A level row keeps exactly the planar components (cos 0 = 1, sin 0 = 0).
         level = rows.cos()[:, None]
         self._cos = (level * angles.cos()).flatten().to(torch.float32)
         self._sin = (level * angles.sin()).flatten().to(torch.float32)
-        self._up = rows.sin()[:, None].expand(-1, cfg.beams).flatten().to(torch.float32)  # 0 for a level row
+        rays = angles.numel()
+        self._up = rows.sin()[:, None].expand(-1, rays).flatten().to(torch.float32)  # 0 for a level row
         self._prisms = _UprightPrisms.of(geometry, self.device)
 
     @property
@@ -152,7 +175,7 @@ class RangeSensor:
         """
         pos = pos.to(device=self.device, dtype=torch.float32)
         yaw = yaw.to(device=self.device, dtype=torch.float32)
-        # World direction of beam i: the body-frame (cos a_i, sin a_i, 0) turned by the heading.
+        # World direction of ray i: the body-frame (cos a_i, sin a_i, 0) turned by the heading.
         cy, sy = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
         dx = cy * self._cos - sy * self._sin  # cos(yaw + a_i)
         dy = sy * self._cos + cy * self._sin  # sin(yaw + a_i)
@@ -164,6 +187,8 @@ class RangeSensor:
         else:
             t, _ = self.geometry.walls_and_floor(o, d)
             t = torch.minimum(t, self._prisms.nearest(pos, dx, dy, dz, EPS_T))
+        if self.cfg.rays_per_beam > 1:  # each beam: the nearest of its sector's rays
+            t = t.view(t.shape[0], self.cfg.readings, self.cfg.rays_per_beam).amin(-1)
         return t.clamp(self.cfg.min_m, self.cfg.max_m)
 
     @classmethod
