@@ -213,6 +213,9 @@ def test_teacher_config_errors(teacher_run):
             "tiny", {**TINY, "env.range_sensor.elevations_deg": [-20.0, 0.0]}, algo="cuprl", world="pool4"
         )
         Teacher(student.teacher, rows, torch.device("cpu"))
+    with pytest.raises(ConfigError, match="env.range_sensor.rays_per_beam"):
+        rays = make_config("tiny", {**TINY, "env.range_sensor.rays_per_beam": 3}, algo="cuprl", world="pool4")
+        Teacher(student.teacher, rays, torch.device("cpu"))
     with pytest.raises(CheckpointError):
         Teacher(TeacherConfig(run=str(teacher_run.parent / "none")), student, torch.device("cpu"))
 

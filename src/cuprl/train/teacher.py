@@ -89,7 +89,7 @@ def check_compatible(teacher: Any, student: Any, where: str | os.PathLike) -> No
         "env.range_sensor.beams": (teacher.env.range_sensor.beams, student.env.range_sensor.beams),
     }
     mine, theirs = teacher.env.range_sensor, student.env.range_sensor
-    for name in ("min_m", "max_m", "fov_deg", "elevations_deg"):
+    for name in ("min_m", "max_m", "fov_deg", "elevations_deg", "rays_per_beam"):
         pairs[f"env.range_sensor.{name}"] = (getattr(mine, name), getattr(theirs, name))
     differ = [
         f"{key} {a!r} (student: {b!r})"
