@@ -16,7 +16,7 @@
 #         distill_margin_shift_pool4 distill_margin_curriculum_pool4 teacher_layouts_margin_b
 #         distill_margin_b_shift_pool4 distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4
 #         priv_pool4_64k priv_shift_pool4_64k
-#         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 (issue 12); report
+#         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -37,7 +37,8 @@ ALL+=" distill_margin_looks_pool4 distill_margin_nomargin_pool4 teacher_layouts_
 ALL+=" cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_margin_uniform_pool4 distill_margin_shift_pool4"
 ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_shift_pool4"
 ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
-ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts_beams40 report"
+ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity"
+ALL+=" report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -460,6 +461,11 @@ priv_shift_pool4_64k() { priv_runs priv_shift_pool4_64k "${SHIFT[@]}"; }
 # 40 beams (7 deg apart)
 teacher_layouts_rays5() { layout_teachers teacher_layouts_rays5 12 both --set env.range_sensor.rays_per_beam=5; }
 teacher_layouts_beams40() { layout_teachers teacher_layouts_beams40 12 both --set env.range_sensor.beams=40; }
+# the same recipe paying for flying near obstacles and walls: up to 0.05 per step, from 1 m clearance down to
+# the collision radius (pool4-test's 1.5 m gaps, flown down the middle, cost 0.033 per step)
+teacher_layouts_proximity() {
+    layout_teachers teacher_layouts_proximity 12 both --set env.task.proximity_penalty=0.05
+}
 
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
     for seed in $SEEDS; do

@@ -3,12 +3,14 @@ and start/goal sampling, each against a closed form or a naive oracle."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 import torch
 
+from cuprl.errors import ConfigError
 from cuprl.sim import rng, task
 from cuprl.sim.geometry import SceneGeometry
 from cuprl.sim.task import TaskConfig
@@ -70,6 +72,62 @@ def test_ref_shaping_leaves_arrival_and_collision_rewards_exact():
     arrived, crashed = b([True, False]), b([False, True])
     r = task.reward(REF, prev, dist, arrived, crashed, t([-0.1, -0.8]))
     torch.testing.assert_close(r, t([1.0, -1.0]), rtol=0, atol=0)
+
+
+def test_proximity_penalty_is_linear_from_its_start_to_the_collision_radius():
+    cfg = dataclasses.replace(PAPER, proximity_penalty=0.05, proximity_m=1.0)
+    clearance = t([2.0, 1.0, 0.81, 0.62, 0.5, 0.7, 0.7])
+    n = clearance.numel()
+    prev, dist = t([2.0] * n), t([1.9] * n)
+    arrived = b([False] * 5 + [True, False])
+    crashed = b([False] * 6 + [True])
+    r = task.reward(cfg, prev, dist, arrived, crashed, t([1.0] * n), clearance)
+    progress = 0.1 * (2.0 - 1.9)
+    near = [0.0, 0.0, 0.5, 1.0, 1.0]  # (1.0 - c) / (1.0 - 0.62), clamped to [0, 1]
+    expected = [progress - 0.05 * f for f in near] + [1.0, -1.0]  # arrival and collision stay exact
+    torch.testing.assert_close(r, t(expected), rtol=0, atol=1e-6)
+    # off, the clearance changes nothing (and need not be given)
+    torch.testing.assert_close(
+        task.reward(PAPER, prev, dist, arrived, crashed, t([1.0] * n)),
+        task.reward(PAPER, prev, dist, arrived, crashed, t([1.0] * n), clearance),
+    )
+    with pytest.raises(ValueError, match="clearance"):
+        task.reward(cfg, prev, dist, arrived, crashed, t([1.0] * n))
+
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        ({"proximity_penalty": -0.1}, "proximity_penalty"),
+        ({"proximity_penalty": True}, "proximity_penalty"),
+        ({"proximity_m": float("inf")}, "proximity_m"),
+        ({"proximity_penalty": 0.05, "proximity_m": 0.5}, "exceed collision_radius_m"),
+    ],
+)
+def test_bad_proximity_settings_are_config_errors(changes, match):
+    with pytest.raises(ConfigError, match=match):
+        dataclasses.replace(PAPER, **changes)
+
+
+def test_the_simulator_pays_the_proximity_penalty_near_obstacles(make_sim):
+    # Vehicles at z = 1 around pool4's (2, 2) pillar (radius 0.6) at clearances 0.7 to 1.2 m, facing away
+    # from it, step once with zero action: with the penalty on, each reward drops by the penalty's share
+    # at the clearance after the step, and by nothing beyond proximity_m.
+    clearance = torch.linspace(0.7, 1.2, 16)
+    angle = torch.linspace(0.0, 2.0 * math.pi, 17)[:-1]
+    rewards, after = [], None
+    for penalty in (0.0, 0.05):
+        sim = make_sim("pool4", camera_enabled=False, task={"proximity_penalty": penalty})
+        state, _ = sim.init_state(torch.arange(16))
+        reach = 0.6 + clearance
+        pos = torch.stack([2.0 + reach * angle.cos(), 2.0 + reach * angle.sin(), torch.ones(16)], -1)
+        state = dataclasses.replace(state, body=dataclasses.replace(state.body, pos=pos, yaw=angle))
+        stepped, out = sim.step(state, torch.zeros(16, 3))
+        rewards.append(out.reward)
+        after = sim.geometry.sdf(stepped.body.pos)
+    expected = 0.05 * ((1.0 - after) / (1.0 - 0.62)).clamp(0.0, 1.0)
+    torch.testing.assert_close(rewards[0] - rewards[1], expected, rtol=0, atol=1e-5)
+    assert bool((expected > 0).any()) and bool((expected == 0).any())
 
 
 def test_paper_reward_ignores_height():

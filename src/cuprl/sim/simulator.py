@@ -368,7 +368,7 @@ class Simulator:
         clearance = self.geometry.sdf(body.pos)
         crashed = task.collided(cfg.task, body.pos, clearance)
         arrived = (dist < cfg.task.arrive_radius_m) & ~crashed
-        reward = task.reward(cfg.task, state.prev_dist, dist, arrived, crashed, body.pos[:, 2])
+        reward = task.reward(cfg.task, state.prev_dist, dist, arrived, crashed, body.pos[:, 2], clearance)
         steps = state.steps + 1
         terminated = crashed if cfg.task.respawn_goal else crashed | arrived
         truncated = (steps >= cfg.max_episode_steps) & ~terminated

@@ -64,6 +64,12 @@ class TaskConfig:
             obstacles and walls than ``collision_radius_m``, so that a policy learns to keep a margin it
             does not need at test time; scenario episodes and every evaluation env ignore it (ours, issue
             12: 0).
+        proximity_penalty: >= 0; each navigating step closer than ``proximity_m`` to an obstacle or wall
+            costs up to this much, linearly from 0 at ``proximity_m`` to all of it at
+            ``collision_radius_m`` (ours, issue 12; paper: 0, eq. 3 has no such term). Unlike
+            ``training_margin_m`` it makes no gap impassable: it pays for flying down a gap's middle.
+        proximity_m: m, where the proximity penalty starts; must exceed ``collision_radius_m`` when the
+            penalty is on (ours: 1.0).
     """
 
     scenario: str | None = None
@@ -86,6 +92,8 @@ class TaskConfig:
     transition_fraction: float = 0.0
     transition_start_z_m: tuple[float, float] = (-0.4, -0.15)
     training_margin_m: float = 0.0
+    proximity_penalty: float = 0.0
+    proximity_m: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("air_z_m", "water_z_m", "transition_start_z_m"):
@@ -124,6 +132,16 @@ class TaskConfig:
         if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < math.inf:
             raise ConfigError(f"task.training_margin_m={margin!r} must be a finite number of m >= 0")
         object.__setattr__(self, "training_margin_m", float(margin))
+        for name in ("proximity_penalty", "proximity_m"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
+                raise ConfigError(f"task.{name}={value!r} must be a finite number >= 0")
+            object.__setattr__(self, name, float(value))
+        if self.proximity_penalty > 0 and self.proximity_m <= self.collision_radius_m:
+            raise ConfigError(
+                f"task.proximity_m={self.proximity_m} must exceed collision_radius_m="
+                f"{self.collision_radius_m} when task.proximity_penalty is on"
+            )
 
     @property
     def pose_dim(self) -> int:
@@ -185,7 +203,13 @@ def collided(cfg: TaskConfig, pos: Tensor, clearance: Tensor) -> Tensor:
 
 
 def reward(
-    cfg: TaskConfig, prev_dist: Tensor, dist: Tensor, arrived: Tensor, crashed: Tensor, z: Tensor
+    cfg: TaskConfig,
+    prev_dist: Tensor,
+    dist: Tensor,
+    arrived: Tensor,
+    crashed: Tensor,
+    z: Tensor,
+    clearance: Tensor | None = None,
 ) -> Tensor:
     """Paper eq. 3: +r_arrive on arrival, r_collide on collision, else c_navigating * (d_{t-1} - d_t).
 
@@ -193,7 +217,11 @@ def reward(
     band -0.23 < z < -0.05 just below the surface, +0.01 when the step's reward is positive, -0.01 when it
     is negative, nothing at zero; deeper than z = -0.75 the reward is *replaced* by -0.1.
 
-    Args: all (N,); z in m. Returns (N,) float32.
+    With ``cfg.proximity_penalty`` p > 0, a navigating step at ``clearance`` c from the nearest obstacle or
+    wall also pays p * clamp((proximity_m - c) / (proximity_m - collision_radius_m), 0, 1).
+
+    Args: all (N,); z and clearance in m (clearance needed only with the proximity penalty). Returns (N,)
+    float32.
     """
     progress = prev_dist - dist
     r = torch.where(
@@ -207,6 +235,11 @@ def reward(
         band = navigating & (z > -0.23) & (z < -0.05)
         r = r + torch.where(band, 0.01 * torch.sign(r), 0.0)
         r = torch.where(navigating & (z < -0.75), torch.full_like(r, -0.1), r)
+    if cfg.proximity_penalty > 0:
+        if clearance is None:
+            raise ValueError("reward: the proximity penalty needs the clearance")
+        near = ((cfg.proximity_m - clearance) / (cfg.proximity_m - cfg.collision_radius_m)).clamp(0.0, 1.0)
+        r = r - torch.where(~arrived & ~crashed, cfg.proximity_penalty * near, 0.0)
     return r
 
 
