@@ -16,7 +16,8 @@
 #         distill_margin_shift_pool4 distill_margin_curriculum_pool4 teacher_layouts_margin_b
 #         distill_margin_b_shift_pool4 distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4
 #         priv_pool4_64k priv_shift_pool4_64k
-#         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity (issue 12); report
+#         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity
+#         distill_proximity_shift_layouts (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -38,7 +39,7 @@ ALL+=" cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_m
 ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_shift_pool4"
 ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
 ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity"
-ALL+=" report"
+ALL+=" distill_proximity_shift_layouts report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -465,6 +466,21 @@ teacher_layouts_beams40() { layout_teachers teacher_layouts_beams40 12 both --se
 # the collision radius (pool4-test's 1.5 m gaps, flown down the middle, cost 0.033 per step)
 teacher_layouts_proximity() {
     layout_teachers teacher_layouts_proximity 12 both --set env.task.proximity_penalty=0.05
+}
+# RGB students of the one proximity teacher that solves pool4-test (seed 2; its best.pt is kept in the
+# repository), taught on the teacher's dense random layouts with its reward, DrQ's shift beside the
+# contrastive loss, best.pt by pool4's scenarios and 4 validation layouts
+distill_proximity_shift_layouts() {
+    local name=distill_proximity_shift_layouts run=teacher_layouts_proximity/seed2 teacher
+    teacher="$(realpath "$OUT")/$run"
+    [ ! -f "$teacher/best.pt" ] && teacher="$(realpath "docs/results/runs/$run")"
+    for seed in $SEEDS; do
+        train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" "${SHIFT[@]}" "${LAYOUTS[@]}" \
+            --set "env.layouts.obstacles=[6,9]" --set env.task.proximity_penalty=0.05 \
+            --set schedule.validation_layouts=4 --set schedule.select_by=both
+        evaluate "$OUT/$name/seed$seed" pool4
+        evaluate "$OUT/$name/seed$seed" pool4-test
+    done
 }
 
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
