@@ -383,15 +383,22 @@ distill_maze() {  # cuprl students on maze of the tilted-rows maze teacher (TEAC
     done
 }
 
+teacher_dir() {  # group/seedN: that teacher's run in OUT, or, when OUT has no best.pt of it, the run kept in
+    # the repository with its best.pt (teacher_layouts_margin_b seed 0, teacher_layouts_proximity seed 2)
+    local run=$1 kept="docs/results/runs/$1"
+    if [ ! -f "$OUT/$run/best.pt" ] && [ -f "$kept/best.pt" ]; then
+        realpath "$kept"
+    else
+        echo "$(realpath "$OUT")/$run"
+    fi
+}
+
 margin_students() {  # name [--set ...]: RGB students on pool4 of a margin layout teacher (TEACHER_SEED,
     # default 0), with the teacher's 0.1 m training margin: their episodes end where the teacher's did, so
     # it never labels states it was not trained in; evaluated on pool4 and pool4-test, then under other looks
-    local name=$1 run="${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}" teacher
+    local name=$1 teacher
     shift
-    teacher="$(realpath "$OUT")/$run"
-    # a teacher not trained in OUT: its best.pt kept in the repository (teacher_layouts_margin_b seed 0)
-    local kept="docs/results/runs/$run"
-    [ ! -f "$teacher/best.pt" ] && [ -f "$kept/best.pt" ] && teacher="$(realpath "$kept")"
+    teacher=$(teacher_dir "${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}")
     for seed in $SEEDS; do
         train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" --set env.task.training_margin_m=0.1 "$@"
         evaluate "$OUT/$name/seed$seed" pool4
@@ -471,9 +478,8 @@ teacher_layouts_proximity() {
 # repository), taught on the teacher's dense random layouts with its reward, DrQ's shift beside the
 # contrastive loss, best.pt by pool4's scenarios and 4 validation layouts
 distill_proximity_shift_layouts() {
-    local name=distill_proximity_shift_layouts run=teacher_layouts_proximity/seed2 teacher
-    teacher="$(realpath "$OUT")/$run"
-    [ ! -f "$teacher/best.pt" ] && teacher="$(realpath "docs/results/runs/$run")"
+    local name=distill_proximity_shift_layouts teacher
+    teacher=$(teacher_dir teacher_layouts_proximity/seed2)
     for seed in $SEEDS; do
         train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" "${SHIFT[@]}" "${LAYOUTS[@]}" \
             --set "env.layouts.obstacles=[6,9]" --set env.task.proximity_penalty=0.05 \
