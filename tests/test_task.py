@@ -109,27 +109,6 @@ def test_bad_proximity_settings_are_config_errors(changes, match):
         dataclasses.replace(PAPER, **changes)
 
 
-def test_the_simulator_pays_the_proximity_penalty_near_obstacles(make_sim):
-    # Vehicles at z = 1 around pool4's (2, 2) pillar (radius 0.6) at clearances 0.7 to 1.2 m, facing away
-    # from it, step once with zero action: with the penalty on, each reward drops by the penalty's share
-    # at the clearance after the step, and by nothing beyond proximity_m.
-    clearance = torch.linspace(0.7, 1.2, 16)
-    angle = torch.linspace(0.0, 2.0 * math.pi, 17)[:-1]
-    rewards, after = [], None
-    for penalty in (0.0, 0.05):
-        sim = make_sim("pool4", camera_enabled=False, task={"proximity_penalty": penalty})
-        state, _ = sim.init_state(torch.arange(16))
-        reach = 0.6 + clearance
-        pos = torch.stack([2.0 + reach * angle.cos(), 2.0 + reach * angle.sin(), torch.ones(16)], -1)
-        state = dataclasses.replace(state, body=dataclasses.replace(state.body, pos=pos, yaw=angle))
-        stepped, out = sim.step(state, torch.zeros(16, 3))
-        rewards.append(out.reward)
-        after = sim.geometry.sdf(stepped.body.pos)
-    expected = 0.05 * ((1.0 - after) / (1.0 - 0.62)).clamp(0.0, 1.0)
-    torch.testing.assert_close(rewards[0] - rewards[1], expected, rtol=0, atol=1e-5)
-    assert bool((expected > 0).any()) and bool((expected == 0).any())
-
-
 def test_paper_reward_ignores_height():
     prev, dist = t([2.0] * 4), t([1.9] * 4)
     no = b([False] * 4)

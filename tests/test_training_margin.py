@@ -1,5 +1,6 @@
 """The training margin (issue 12): training episodes collide ``env.task.training_margin_m`` farther from
 obstacles and walls than the SPEC's 0.62 m radius; scenario episodes and every evaluation env do not.
+Beside it, the proximity penalty (``env.task.proximity_penalty``) as the simulator pays it.
 
 Simulators run with the camera off: only collisions are under test.
 """
@@ -95,3 +96,18 @@ def test_a_bad_margin_is_a_config_error(bad):
 def test_a_margin_read_from_a_table_becomes_a_float():
     cfg = from_dict(TaskConfig, {"training_margin_m": 0})
     assert cfg.training_margin_m == 0.0 and isinstance(cfg.training_margin_m, float)
+
+
+def test_the_simulator_pays_the_proximity_penalty_near_obstacles(make_sim):
+    # One step with zero action from clearances 0.7 to 1.2 m around the pillar: with the penalty on, each
+    # reward drops by the penalty's share at the clearance after the step, and by nothing beyond 1 m.
+    clearance = torch.linspace(0.7, 1.2, 16)
+    rewards, after = [], None
+    for penalty in (0.0, 0.05):
+        sim = make_sim("pool4", camera_enabled=False, task={"proximity_penalty": penalty})
+        stepped, out = sim.step(ring_of_starts(sim, clearance), torch.zeros(len(clearance), 3))
+        rewards.append(out.reward)
+        after = sim.geometry.sdf(stepped.body.pos)
+    expected = 0.05 * ((1.0 - after) / (1.0 - 0.62)).clamp(0.0, 1.0)
+    torch.testing.assert_close(rewards[0] - rewards[1], expected, rtol=0, atol=1e-5)
+    assert bool((expected > 0).any()) and bool((expected == 0).any())
