@@ -142,10 +142,8 @@ class RangeSensor:
         self.geometry = geometry
         self.cfg = cfg
         self.device = torch.device(device)
-        # float64 angles, then float32 components: beams symmetric about the heading stay exact mirrors.
-        self.angles = torch.tensor(cfg.beam_angles_rad(), dtype=torch.float64, device=self.device).to(
-            torch.float32
-        )
+        self.angles = torch.tensor(cfg.beam_angles_rad(), dtype=torch.float32, device=self.device)
+        # float64 ray angles, then float32 components: rays symmetric about the heading stay exact mirrors.
         angles = torch.tensor(cfg.ray_angles_rad(), dtype=torch.float64, device=self.device)
         rows = torch.tensor(cfg.elevations_deg, dtype=torch.float64, device=self.device).deg2rad()
         # Row r's ray i, in the body frame: cos e_r (cos a_i, sin a_i) horizontally, sin e_r up; flattened
