@@ -127,6 +127,12 @@ class AgentConfig:
             (distillation, :mod:`cuprl.train.teacher`): the squared error of the actor's mean action and
             log σ to the teacher's, back-propagated into the actor *and* the encoder. While labels are
             given the actor learns from them only (no SAC actor loss, α is held).
+        policy_average_tau: 0 (the default: off), or the Polyak rate of an averaged copy of the policy
+            (the actor, and for image inputs the conv trunk it reads) that follows the online one after
+            every actor step *(ours; weight averaging, Nikishin et al. 2018)*. Deterministic actions —
+            evaluation, ``best.pt``'s selection, a teacher's labels, the ONNX export — then come from the
+            average; exploration and the critic target keep the online actor. 1/τ is the averaging
+            horizon in actor steps.
     """
 
     algo: str = "cuprl"
@@ -166,6 +172,7 @@ class AgentConfig:
     augment: str = "none"
     shift_px: int = 4
     bc_weight: float = 1.0
+    policy_average_tau: float = 0.0
 
     def __post_init__(self) -> None:
         check_choice("AgentConfig.algo", self.algo, (*ALGORITHMS, "custom"))
@@ -191,7 +198,8 @@ class AgentConfig:
             raise ConfigError(f"AgentConfig.range_beams={self.range_beams!r} must be an integer >= 0")
         for name in ("init_temperature", "alpha_lr", "actor_lr", "critic_lr", "encoder_lr", "range_max_m"):
             check_positive(f"AgentConfig.{name}", getattr(self, name))
-        for name in ("discount", "alpha_beta1", "actor_beta1", "critic_beta1", "critic_tau", "encoder_tau"):
+        unit = ("discount", "alpha_beta1", "actor_beta1", "critic_beta1", "critic_tau", "encoder_tau")
+        for name in (*unit, "policy_average_tau"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not 0 <= value <= 1:
                 raise ConfigError(f"AgentConfig.{name}={value!r} must be a number in [0, 1]")

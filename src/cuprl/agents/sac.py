@@ -36,6 +36,7 @@ Usage with the replay buffer (the training loop is ``cuprl.train``'s job)::
    ``z.detach()`` of step 3 (no extra encoder pass; CURL re-encodes s after the critic step). The conv
    trunk is therefore the pre-step one, the Q heads the post-step ones. The actor loss backpropagates
    into the actor's parameters only (``backward(inputs=...)``), so it can never train the encoder.
+   With ``policy_average_tau`` > 0 the averaged policy (conv trunk and actor) then takes a Polyak step.
 5. *Targets* (every ``target_update_every``): Polyak Q heads (τ 0.01) and encoder (τ 0.05).
 6. *Priorities*: ``combine_td_errors(δ1, δ2)`` = (|δ1| + |δ2|) / 2, no sign cancellation; the buffer
    adds ε.
@@ -241,7 +242,14 @@ class Agent:
                 module.apply(weight_init)
         self.critic_target = copy.deepcopy(self.critic)
         self.depth_encoder_target = copy.deepcopy(self.depth_encoder)
-        for module in (self.critic_target, self.depth_encoder_target):
+        # policy_average_tau > 0: the averaged policy (conv trunk and actor), frozen, following the online
+        # one after every actor step; the deterministic actions come from it
+        self.average_encoder = self.average_actor = None
+        if cfg.policy_average_tau > 0:
+            self.average_encoder = copy.deepcopy(self.critic.encoder)
+            self.average_actor = copy.deepcopy(self.actor)
+        frozen = (self.critic_target, self.depth_encoder_target, self.average_encoder, self.average_actor)
+        for module in frozen:
             if module is not None:
                 module.requires_grad_(False)
         fmt = torch.channels_last if cfg.channels_last else torch.contiguous_format
@@ -250,7 +258,8 @@ class Agent:
 
     def _modules(self) -> dict[str, nn.Module]:
         mods = {"critic": self.critic, "critic_target": self.critic_target, "actor": self.actor}
-        for name in ("contrastive", "depth_encoder", "depth_encoder_target"):
+        optional = ("contrastive", "depth_encoder", "depth_encoder_target", "average_encoder", "average_actor")
+        for name in optional:
             if getattr(self, name) is not None:
                 mods[name] = getattr(self, name)
         return mods
@@ -282,6 +291,23 @@ class Agent:
             opts["encoder"] = self.encoder_opt
         return opts
 
+    def policy_networks(self, averaged: bool = True) -> tuple[nn.Module, Actor]:
+        """(encoder, actor) of the policy: the averaged copies when ``policy_average_tau`` > 0 and
+        ``averaged``, else the online ones. The actor reads the encoder's ``forward_conv`` output."""
+        if averaged and self.average_actor is not None:
+            assert self.average_encoder is not None
+            return self.average_encoder, self.average_actor
+        return self.critic.encoder, self.actor
+
+    def update_policy_average(self) -> None:
+        """Polyak step of the averaged policy towards the online one (τ = ``policy_average_tau``); a
+        no-op when averaging is off."""
+        if self.average_actor is None:
+            return
+        tau = self.cfg.policy_average_tau
+        soft_update(self.critic.encoder, self.average_encoder, tau)
+        soft_update(self.actor, self.average_actor, tau)
+
     @property
     def alpha(self) -> Tensor:
         """The temperature α = exp(log α), detached scalar."""
@@ -299,7 +325,7 @@ class Agent:
                 uint8 for depth policies, ``ranges`` (B, R) float metres for ``sac`` (the env's
                 ``range_sensor=True`` observation; scaled by ``1 / range_max_m`` inside the networks).
             deterministic: tanh(μ) (evaluation), drawing nothing from the agent's generator, instead of a
-                sample drawn from it.
+                sample drawn from it; with ``policy_average_tau`` > 0 that of the averaged policy.
 
         Returns:
             (B, A) float32 actions in (−1, 1), on the agent's device.
@@ -321,8 +347,9 @@ class Agent:
         x = self._policy_obs(obs, next_obs=False, batch=pose.shape[0])
         if self.cfg.crop_size is not None:
             x = center_crop(x, self.cfg.crop_size)
-        h = self.critic.encoder.forward_conv(x)
-        mu, pi, _, log_std = self.actor(h, pose, self.generator, compute_log_pi=False, sample=sample)
+        encoder, actor = self.policy_networks(averaged=not sample)
+        h = encoder.forward_conv(x)
+        mu, pi, _, log_std = actor(h, pose, self.generator, compute_log_pi=False, sample=sample)
         return mu, pi, log_std
 
     def _tensor(self, x: Any, name: str) -> Tensor:
@@ -445,6 +472,7 @@ class Agent:
         # 4. actor and temperature on the detached features of step 3 (the teacher's labels instead)
         if teacher is not None:
             self.actor_opt.step()
+            self.update_policy_average()
         elif step % cfg.actor_update_every == 0:
             out.update(self._update_actor_and_alpha(h.detach(), z.detach(), pose, priv))
 
@@ -546,6 +574,7 @@ class Agent:
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward(inputs=list(self.actor.parameters()))  # never the critic or the encoder
         self.actor_opt.step()
+        self.update_policy_average()
         alpha_loss = (self.log_alpha.exp() * (-log_pi - self.target_entropy).detach()).mean()
         self.alpha_opt.zero_grad(set_to_none=True)
         alpha_loss.backward()

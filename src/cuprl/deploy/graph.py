@@ -44,8 +44,9 @@ ONNX_OPSET = 20
 class PolicyGraph(nn.Module):
     """The agent's deterministic actor path: (B, C, H, W) uint8 image stack, (B, P) pose → action, command.
 
-    Copies of the critic's conv trunk (its FC head dropped: only the actor's own head is used when acting)
-    and of the actor; the crop is a fixed centre window, as :meth:`cuprl.agents.Agent.act` takes it.
+    Copies of the policy's conv trunk (the critic's, or its average with ``policy_average_tau``; its FC head
+    dropped: only the actor's own head is used when acting) and of its actor; the crop is a fixed centre
+    window, as :meth:`cuprl.agents.Agent.act` takes it.
     """
 
     def __init__(self, agent: Any) -> None:
@@ -56,9 +57,10 @@ class PolicyGraph(nn.Module):
                 f"export: algo {cfg.algo!r} acts from policy_input={cfg.policy_input!r}; only image policies "
                 "(rgb: cuprl, curl; depth: depth-cuprl, curl-depth, sac-cnn-prio) can be exported"
             )
-        encoder = copy_module(agent.critic.encoder)
+        policy_encoder, policy_actor = agent.policy_networks()  # the averaged policy, where there is one
+        encoder = copy_module(policy_encoder)
         encoder.head = nn.Identity()  # the critic's features are not on the acting path
-        self.encoder, self.actor = encoder, copy_module(agent.actor)
+        self.encoder, self.actor = encoder, copy_module(policy_actor)
         self.limits = CommandLimits()  # the simulator's mapping (Simulator.step uses the defaults)
         self.crop_size = cfg.crop_size
         self.eval().requires_grad_(False)
