@@ -258,8 +258,8 @@ class Agent:
 
     def _modules(self) -> dict[str, nn.Module]:
         mods = {"critic": self.critic, "critic_target": self.critic_target, "actor": self.actor}
-        optional = ("contrastive", "depth_encoder", "depth_encoder_target", "average_encoder", "average_actor")
-        for name in optional:
+        optional = ("contrastive", "depth_encoder", "depth_encoder_target")
+        for name in (*optional, "average_encoder", "average_actor"):
             if getattr(self, name) is not None:
                 mods[name] = getattr(self, name)
         return mods
