@@ -25,6 +25,7 @@ from cuprl.agents import (
     random_crop,
 )
 from cuprl.agents.contrastive import ContrastiveHead, crop_offsets
+from cuprl.agents.sac import PolicyLabels
 from cuprl.bench.agent import benchmark_update, synthetic_batch
 from cuprl.envs.huauv_nav import TensorObs
 from cuprl.errors import CheckpointError, ConfigError, ShapeError
@@ -72,6 +73,8 @@ VARIANTS = [(name, {}) for name in ALGORITHMS] + [
     ("cuprl", {"key_encoder": "separate"}),
     ("cuprl", {"next_action_features": "online"}),
     ("cuprl", {"crop_size": CROP}),
+    ("cuprl", {"policy_average_tau": 0.3}),
+    ("sac", {"policy_average_tau": 0.3}),
 ]
 
 
@@ -315,6 +318,68 @@ def test_act_samples_from_the_agent_generator_and_is_deterministic_on_request() 
     assert not torch.equal(agent.act(obs), agent.act(obs))
     with pytest.raises(ValueError, match="no 'depth'"):
         agent.act({"rgb": batch_for(agent).rgb, "pose": obs["pose"]})
+
+
+# ---------------------------------------------------------------------- the averaged policy
+@pytest.mark.parametrize("tau", [-0.1, 1.5, float("nan"), True])
+def test_policy_average_tau_must_lie_in_the_unit_interval(tau) -> None:
+    with pytest.raises(ConfigError, match="policy_average_tau"):
+        tiny_config("sac", policy_average_tau=tau)
+
+
+def test_without_averaging_the_policy_is_the_online_one() -> None:
+    agent = make_agent("cuprl")
+    assert agent.average_actor is None and agent.average_encoder is None
+    assert agent.policy_networks() == (agent.critic.encoder, agent.actor)
+
+
+@pytest.mark.parametrize("algo", ["cuprl", "sac"])
+def test_the_averaged_policy_follows_a_naive_polyak_reference(algo: str) -> None:
+    tau = 0.3
+    agent = make_agent(algo, policy_average_tau=tau)
+    encoder, actor = agent.policy_networks()
+    assert encoder is agent.average_encoder and actor is agent.average_actor
+    assert agent.policy_networks(averaged=False) == (agent.critic.encoder, agent.actor)
+    assert not any(p.requires_grad for p in params(encoder, actor))
+    reference = params(agent.critic.encoder, agent.actor)  # the average starts as a copy
+    assert_same(reference, params(encoder, actor))
+    batch = batch_for(agent)
+    for step in range(6):
+        agent.update(batch, step)
+        if step % agent.cfg.actor_update_every == 0:  # an actor step: the average steps after it
+            online = params(agent.critic.encoder, agent.actor)
+            reference = [(1 - tau) * r + tau * o for r, o in zip(reference, online)]
+    for got, want in zip(params(encoder, actor), reference):
+        torch.testing.assert_close(got, want)
+    assert any(not torch.equal(a, o) for a, o in zip(params(actor), params(agent.actor)))
+
+
+@pytest.mark.parametrize("algo", ["cuprl", "sac"])
+def test_deterministic_actions_come_from_the_average_and_samples_from_the_online_policy(algo: str) -> None:
+    averaged, plain = make_agent(algo, policy_average_tau=0.3), make_agent(algo)
+    batch = batch_for(plain)
+    for step in range(4):
+        assert averaged.update(batch, step) == plain.update(batch, step)  # the average changes no learning
+    assert_same(params(averaged.critic, averaged.actor), params(plain.critic, plain.actor))
+    obs = {"rgb": batch.rgb, "ranges": batch.ranges, "pose": batch.pose}
+    assert torch.equal(averaged.act(obs), plain.act(obs))  # a sample: the online actor, the same draw
+    deterministic = averaged.act(obs, deterministic=True)
+    assert not torch.equal(deterministic, plain.act(obs, deterministic=True))
+    plain.critic.encoder.load_state_dict(averaged.average_encoder.state_dict())
+    plain.actor.load_state_dict(averaged.average_actor.state_dict())
+    assert torch.equal(deterministic, plain.act(obs, deterministic=True))  # the average's tanh(mu)
+    assert torch.equal(averaged.policy_labels(obs).action, deterministic)  # what a teacher teaches
+
+
+def test_distillation_steps_the_averaged_policy_too() -> None:
+    agent = make_agent("cuprl", policy_average_tau=0.5)
+    batch = batch_for(agent)
+    before = params(agent.average_actor)
+    labels = PolicyLabels(torch.zeros(B, ACT), torch.zeros(B, ACT))
+    agent.update(batch, 1, teacher=labels)  # an odd step: no SAC actor step, the behaviour-cloning one
+    online = params(agent.actor)
+    for got, old, new in zip(params(agent.average_actor), before, online):
+        torch.testing.assert_close(got, 0.5 * old + 0.5 * new)
 
 
 # ---------------------------------------------------------------------- the contrastive head

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sys
@@ -13,6 +14,7 @@ import pytest
 import torch
 
 from cuprl.agents import Agent, algorithm_config
+from cuprl.bench.agent import synthetic_batch
 from cuprl.cli import main
 from cuprl.deploy import (
     POSE_COMPONENTS,
@@ -138,6 +140,21 @@ def test_depth_algorithm_exports_a_depth_input(runs):
     _, shapes, dtypes = _graph_inputs(runs["depth_onnx"])
     assert list(shapes) == ["depth", "pose"]
     assert shapes["depth"] == ["batch", 3, IMAGE_PX, IMAGE_PX] and dtypes["depth"] == np.uint8
+
+
+def test_the_graph_of_an_averaged_policy_acts_as_the_agent_does():
+    """With ``policy_average_tau`` the export is the averaged policy, the one evaluation flies."""
+    cfg = algorithm_config("cuprl", image_size=24, hidden_dim=32, feature_dim=16, num_filters=8, batch_size=8)
+    agent = Agent(dataclasses.replace(cfg, policy_average_tau=0.5), pose_dim=4, action_dim=3, seed=0)
+    batch = synthetic_batch(agent.cfg, 8, 4, 3, seed=0)
+    for step in range(3):
+        agent.update(batch, step)
+    action, _ = PolicyGraph(agent)(batch.rgb, batch.pose)
+    torch.testing.assert_close(action, agent.act({"rgb": batch.rgb, "pose": batch.pose}, deterministic=True))
+    encoder, actor = agent.policy_networks(averaged=False)
+    with torch.no_grad():
+        online = actor(encoder.forward_conv(batch.rgb), batch.pose, compute_log_pi=False, sample=False)[0]
+    assert not torch.allclose(action, online)  # not the online actor's
 
 
 def test_state_policy_is_refused():
