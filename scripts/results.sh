@@ -17,7 +17,8 @@
 #         distill_margin_b_shift_pool4 distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4
 #         priv_pool4_64k priv_shift_pool4_64k
 #         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity
-#         distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k (issue 12); report
+#         distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k
+#         teacher_layouts_spl100 teacher_layouts_avg3k_spl100 (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -39,7 +40,8 @@ ALL+=" cuprl_maze distill_margin_sel16_pool4 distill_margin_nocl_pool4 distill_m
 ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b_shift_pool4"
 ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
 ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity"
-ALL+=" distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k report"
+ALL+=" distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k teacher_layouts_spl100"
+ALL+=" teacher_layouts_avg3k_spl100 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -492,6 +494,13 @@ distill_proximity_shift_layouts() {
 # horizons of 1 000 and 3 300 actor steps (8 000 and 27 000 env steps; evaluations are 16 000 apart)
 teacher_layouts_avg1k() { layout_teachers teacher_layouts_avg1k 12 both --set agent.policy_average_tau=0.001; }
 teacher_layouts_avg3k() { layout_teachers teacher_layouts_avg3k 12 both --set agent.policy_average_tau=0.0003; }
+# twice as many distinct layouts per run (a new one every 100 env steps instead of 200: ~200 in 320 000 steps),
+# without and with the averaged policy
+teacher_layouts_spl100() { layout_teachers teacher_layouts_spl100 12 both --set env.layouts.steps_per_layout=100; }
+teacher_layouts_avg3k_spl100() {
+    layout_teachers teacher_layouts_avg3k_spl100 12 both --set env.layouts.steps_per_layout=100 \
+        --set agent.policy_average_tau=0.0003
+}
 
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
     for seed in $SEEDS; do
