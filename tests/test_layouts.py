@@ -232,6 +232,90 @@ def test_a_layout_config_the_arena_cannot_hold_fails_when_the_env_is_made():
         random_layout(POOL4, dataclasses.replace(ON, obstacles=(12, 14)), 0, 0)
 
 
+# ---------------------------------------------------------------- barrier layouts
+BARRIERS = LayoutConfig(enabled=True, base_fraction=0.0, barrier_fraction=1.0)
+
+
+def barrier_rows(world, hw: float = POOL4.arena.half_width_m):
+    """The layout's rows, each as (axis the row runs along, offset across, [(low, high) extents along]),
+    from the obstacles' exact shapes (pillars, and boxes that do not turn)."""
+    rows: dict[tuple[int, float], list[tuple[float, float]]] = {}
+    xs, ys = (
+        {round(ob.center[0], 9) for ob in world.obstacles},
+        {round(ob.center[1], 9) for ob in world.obstacles},
+    )
+    along = 1 if len(xs) <= len(ys) else 0  # a row at x = c runs along y
+    for ob in world.obstacles:
+        half = (ob.radius, ob.radius) if isinstance(ob, Cylinder) else ob.half_extents[:2]
+        assert isinstance(ob, Cylinder) or ob.rpy == (0.0, 0.0, 0.0)
+        key = (along, round(ob.center[1 - along], 9))
+        rows.setdefault(key, []).append((ob.center[along] - half[along], ob.center[along] + half[along]))
+        assert abs(ob.center[1 - along]) + half[1 - along] <= hw - BARRIERS.door_m[0] + 1e-9
+    return [(a, c, sorted(extents)) for (a, c), extents in sorted(rows.items())]
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**40), index=st.integers(0, 10_000))
+def test_barrier_rows_run_wall_to_wall_and_open_only_in_doors(seed, index):
+    world = drawn(seed, index, BARRIERS)
+    hw = POOL4.arena.half_width_m
+    lo, hi = BARRIERS.door_m
+    rows = barrier_rows(world)
+    assert BARRIERS.barriers[0] <= len(rows) <= BARRIERS.barriers[1]
+    for _, _, extents in rows:  # the openings: wall to the first obstacle, between them, the last to the wall
+        edges = [-hw] + [e for pair in extents for e in pair] + [hw]
+        doors = [b - a for a, b in zip(edges[::2], edges[1::2])]
+        assert len(doors) == len(extents) + 1
+        assert all(lo - 1e-6 <= d <= hi + 1e-6 for d in doors), doors
+    depth = max(BARRIERS.radius_m[1], BARRIERS.box_half_m[1])
+    offsets = [c for _, c, _ in rows]
+    assert all(abs(a - b) >= 2 * depth + lo - 1e-9 for i, a in enumerate(offsets) for b in offsets[i + 1 :])
+    check_world(world)
+    geometry = SceneGeometry.from_world(world)  # the exact distances: every obstacle a door from the rest
+    for k, ob in enumerate(world.obstacles):
+        points = torch.tensor(side_points(ob), dtype=torch.float32)
+        assert float(geometry.wall_sdf(points).min()) >= lo - 1e-4
+        others = dataclasses.replace(world, obstacles=world.obstacles[:k] + world.obstacles[k + 1 :])
+        assert float(SceneGeometry.from_world(others).obstacle_sdf(points).min()) >= lo - 1e-4
+
+
+def test_barrier_layouts_are_a_pure_function_and_a_share_of_the_draws():
+    assert drawn(3, 5, BARRIERS) == drawn(3, 5, BARRIERS)
+    half = dataclasses.replace(BARRIERS, barrier_fraction=0.5)
+    share = np.mean(["barrier rows" in drawn(0, i, half).description for i in range(200)])
+    assert 0.4 < share < 0.6
+    # Without barriers the draws are the ones of a config that never heard of them.
+    other = dataclasses.replace(ON, barriers=(2, 2), door_m=(1.5, 1.6))
+    assert all(drawn(4, i) == drawn(4, i, other) for i in range(10))
+
+
+def test_barrier_validation_layouts_keep_the_scenarios_reachable_and_clear():
+    from cuprl.sim.layouts import validation_layouts
+
+    for world in validation_layouts(POOL4, BARRIERS, 6):
+        assert world.obstacles and "barrier rows" in world.description
+        check_world(world)  # each goal reachable from its start, through the doors
+        ends = [p for sc in world.scenarios.values() for p in (sc.start, sc.goal)]
+        clear = SceneGeometry.from_world(world).obstacle_sdf(torch.tensor(ends, dtype=torch.float32))
+        assert float(clear.min()) >= BARRIERS.gap_m - 1e-4
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("barrier_fraction", -0.1), ("barriers", (0, 2)), ("barriers", (3, 1)), ("door_m", (0.0, 1.5))],
+)
+def test_bad_barrier_settings_are_refused(field, value):
+    with pytest.raises(ConfigError, match=field):
+        LayoutConfig(**{field: value})
+
+
+def test_a_door_the_vehicle_cannot_pass_is_refused():
+    narrow = dataclasses.replace(BARRIERS, door_m=(1.2, 1.6))
+    with pytest.raises(ConfigError, match="door_m"):
+        SimConfig(layouts=narrow)
+    SimConfig(layouts=dataclasses.replace(narrow, barrier_fraction=0.0))  # no barriers: no doors
+
+
 # ---------------------------------------------------------------- held-out validation layouts
 
 

@@ -58,6 +58,16 @@ class LayoutConfig:
             with 1.4 m and 3 to 6 obstacles gave teachers that collided in pool4-test's 1.5 m gaps,
             docs/results.md).
         top_z_m: m, the obstacles' top (pool4's pillars reach 5).
+        barrier_fraction: share of the drawn layouts (not the base world) that are *barrier layouts*, in
+            [0, 1] (ours, issue 12; default 0: none): instead of scattered obstacles, ``barriers``
+            parallel rows of pillars and boxes, each from wall to wall along x or along y, whose every
+            opening (between two of its obstacles, and at each end to the wall) is a door ``door_m``
+            wide. A policy trained on scattered obstacles rarely *has* to thread a narrow gap;
+            between two rows it must thread two in a row, as in ``pool4-test`` (its doors: 1.5 and 1.7 m).
+        barriers: (fewest, most) rows per barrier layout (ours: 1 to 2), at least an obstacle's depth
+            and a door apart, and a door from the walls they run along.
+        door_m: m, (narrowest, widest) opening of a barrier (ours: 1.4 to 1.8; the narrowest must
+            exceed twice the collision radius, as ``gap_m``).
     """
 
     enabled: bool = False
@@ -69,6 +79,9 @@ class LayoutConfig:
     box_half_m: Range = (0.3, 0.7)
     gap_m: float = 1.3
     top_z_m: float = 5.0
+    barrier_fraction: float = 0.0
+    barriers: tuple[int, int] = (1, 2)
+    door_m: Range = (1.4, 1.8)
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -76,24 +89,25 @@ class LayoutConfig:
         steps = self.steps_per_layout
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
             raise ConfigError(f"LayoutConfig.steps_per_layout={steps!r} must be an integer >= 1")
-        for name in ("base_fraction", "box_fraction"):
+        for name in ("base_fraction", "box_fraction", "barrier_fraction"):
             _check_number(name, getattr(self, name), 0.0, 1.0)
         _check_number("gap_m", self.gap_m, 0.0, math.inf, open_low=True)
         _check_number("top_z_m", self.top_z_m, 0.0, math.inf, open_low=True)
-        count = self.obstacles
-        if (
-            isinstance(count, (str, bytes))
-            or not hasattr(count, "__len__")
-            or len(count) != 2
-            or not all(isinstance(c, int) and not isinstance(c, bool) for c in count)
-            or not 1 <= count[0] <= count[1]
-        ):
-            raise ConfigError(
-                f"LayoutConfig.obstacles={count!r} must be a (fewest, most) pair of integers, 1 <= fewest "
-                "<= most"
-            )
-        object.__setattr__(self, "obstacles", (int(count[0]), int(count[1])))
-        for name in ("radius_m", "box_half_m"):
+        for name in ("obstacles", "barriers"):
+            count = getattr(self, name)
+            if (
+                isinstance(count, (str, bytes))
+                or not hasattr(count, "__len__")
+                or len(count) != 2
+                or not all(isinstance(c, int) and not isinstance(c, bool) for c in count)
+                or not 1 <= count[0] <= count[1]
+            ):
+                raise ConfigError(
+                    f"LayoutConfig.{name}={count!r} must be a (fewest, most) pair of integers, 1 <= "
+                    "fewest <= most"
+                )
+            object.__setattr__(self, name, (int(count[0]), int(count[1])))
+        for name in ("radius_m", "box_half_m", "door_m"):
             value = getattr(self, name)
             ok = not isinstance(value, (str, bytes)) and hasattr(value, "__len__") and len(value) == 2
             ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
@@ -111,6 +125,12 @@ class LayoutConfig:
                 f"layouts.gap_m={self.gap_m} m is not wider than twice the collision radius "
                 f"(2 x {collision_radius_m:g} m, with env.task.training_margin_m): the vehicle could not "
                 f"pass between two obstacles; set env.layouts.gap_m above {2.0 * collision_radius_m:g}"
+            )
+        if self.enabled and self.barrier_fraction > 0 and not self.door_m[0] > 2.0 * collision_radius_m:
+            raise ConfigError(
+                f"layouts.door_m={self.door_m} m: its narrowest door is not wider than twice the collision "
+                f"radius (2 x {collision_radius_m:g} m): the vehicle could not cross a barrier; set "
+                f"env.layouts.door_m above {2.0 * collision_radius_m:g}"
             )
 
 
@@ -146,11 +166,17 @@ def random_layout(
     gen, looks = (np.random.default_rng([_STREAM, int(seed) % 2**63, int(index), k]) for k in (0, 1))
     if gen.random() < cfg.base_fraction:
         return base
+    # drawn only when barriers are asked for, so that the layouts of configs without them stay as they were
+    barrier = cfg.barrier_fraction > 0 and gen.random() < cfg.barrier_fraction
     last_error = None
     keep = base.scenarios if keep_scenarios else {}
     for _ in range(_LAYOUT_TRIES):
-        world = _draw(base, cfg, gen, looks, f"{base.name}~layout{index}", keep)
-        if len(world.obstacles) < cfg.obstacles[0]:  # the arena filled up before the fewest fitted
+        name = f"{base.name}~layout{index}"
+        world = (_draw_barriers if barrier else _draw)(base, cfg, gen, looks, name, keep)
+        if barrier and not world.obstacles:
+            last_error = "no barrier row fitted"
+            continue
+        if not barrier and len(world.obstacles) < cfg.obstacles[0]:  # the arena filled up first
             last_error = f"only {len(world.obstacles)} of at least {cfg.obstacles[0]} obstacles fitted"
             continue
         try:
@@ -162,6 +188,7 @@ def random_layout(
     raise ConfigError(
         f"env.layouts: {_LAYOUT_TRIES} layouts in a row failed the world checks (last: {last_error}); "
         "ask for fewer obstacles (env.layouts.obstacles), smaller ones, or a narrower env.layouts.gap_m"
+        + (" or env.layouts.door_m, or fewer env.layouts.barriers" if barrier else "")
     )
 
 
@@ -212,16 +239,115 @@ def _draw(
             obstacles.append(Box(center, (hx, hy, half_z), (0.0, 0.0, yaw), material))
         else:
             obstacles.append(Cylinder(center, radius, half_z, (0.0, 0.0, 0.0), material))
+    return _layout_world(base, name, obstacles, materials, scenarios, "obstacles")
+
+
+def _layout_world(
+    base: World, name: str, obstacles: list, materials: dict, scenarios: dict, kind: str
+) -> World:
     kept = {k: m for k, m in base.materials.items() if not k.startswith("layout")}
     return dataclasses.replace(
         base,
         name=name,
-        description=f"a random layout of {len(obstacles)} obstacles in {base.name}'s arena",
+        description=f"a random layout of {len(obstacles)} {kind} in {base.name}'s arena",
         source="cuprl.sim.layouts.random_layout",
         obstacles=tuple(obstacles),
         materials={**kept, **materials},
         scenarios=dict(scenarios),
     )
+
+
+def _draw_barriers(
+    base: World,
+    cfg: LayoutConfig,
+    gen: np.random.Generator,
+    looks: np.random.Generator,
+    name: str,
+    scenarios: dict,
+) -> World:
+    """One barrier layout: parallel rows (all along y, or all along x) of pillars and axis-aligned boxes
+    from wall to wall, every opening a door of ``cfg.door_m``; rows that would come within ``gap_m`` of
+    a kept scenario's start or goal are left out."""
+    hw = base.arena.half_width_m
+    center_z = 0.5 * (base.arena.floor_z_m + cfg.top_z_m)
+    half_z = 0.5 * (cfg.top_z_m - base.arena.floor_z_m)
+    rows = int(gen.integers(cfg.barriers[0], cfg.barriers[1] + 1))
+    along_y = bool(gen.random() < 0.5)  # rows at x = c running along y, else at y = c along x
+    depth = max(cfg.radius_m[1], cfg.box_half_m[1])  # the largest half extent across a row
+    reach = hw - cfg.door_m[0] - depth  # a row's offset: a door at least from the walls it runs along
+    offsets: list[float] = []
+    for _ in range(_PLACE_TRIES):
+        if len(offsets) == rows or reach <= 0.0:
+            break
+        c = float(gen.uniform(-reach, reach))
+        if all(abs(c - o) >= 2.0 * depth + cfg.door_m[0] for o in offsets):
+            offsets.append(c)
+    keep_clear = [(p[0], p[1]) for sc in scenarios.values() for p in (sc.start, sc.goal)]
+    obstacles, materials = [], {}
+    for c in offsets:
+        row = _barrier_row(cfg, gen, 2.0 * hw)
+        if row is None:
+            continue
+        placed = []
+        for s, along, across, is_box in row:
+            x, y = (c, s - hw) if along_y else (s - hw, c)
+            hx, hy = (across, along) if along_y else (along, across)
+            if any(math.hypot(x - px, y - py) - math.hypot(hx, hy) < cfg.gap_m for px, py in keep_clear):
+                placed = None
+                break
+            placed.append((x, y, hx, hy, is_box))
+        for x, y, hx, hy, is_box in placed or ():
+            material = f"layout{len(obstacles)}"
+            materials[material] = _material(material, looks)
+            if is_box:
+                obstacles.append(Box((x, y, center_z), (hx, hy, half_z), (0.0, 0.0, 0.0), material))
+            else:
+                obstacles.append(Cylinder((x, y, center_z), hx, half_z, (0.0, 0.0, 0.0), material))
+    return _layout_world(base, name, obstacles, materials, scenarios, "obstacles in barrier rows")
+
+
+def _barrier_row(
+    cfg: LayoutConfig, gen: np.random.Generator, length: float
+) -> list[tuple[float, float, float, bool]] | None:
+    """A row ``length`` long: obstacles and doors in turn, a door at each end, every door within
+    ``cfg.door_m``. Returns (position along the row from its start, half extent along, half extent
+    across, is a box) per obstacle, or None when no draw of ``_PLACE_TRIES`` fits.
+
+    Doors and obstacles are drawn until the next pair would overflow; each then grows by one shared
+    fraction of its headroom (to the widest door, the largest size) so that the row fills the length
+    exactly.
+    """
+    lo, hi = cfg.door_m
+    for _ in range(_PLACE_TRIES):
+        doors = [float(gen.uniform(lo, hi))]
+        items: list[tuple[float, float, float, bool]] = []  # (half along, its largest, half across, box)
+        used = doors[0]
+        while True:
+            is_box = bool(gen.random() < cfg.box_fraction)
+            size = cfg.box_half_m if is_box else cfg.radius_m
+            along = float(gen.uniform(*size))
+            across = float(gen.uniform(*size)) if is_box else along
+            door = float(gen.uniform(lo, hi))
+            if used + 2.0 * along + door > length:
+                break
+            items.append((along, size[1], across, is_box))
+            doors.append(door)
+            used += 2.0 * along + door
+        if not items:
+            continue
+        headroom = sum(hi - d for d in doors) + sum(2.0 * (top - a) for a, top, _, _ in items)
+        grow = (length - used) / headroom if headroom > 0 else math.inf
+        if grow > 1.0:
+            continue
+        doors = [d + grow * (hi - d) for d in doors]
+        row, s = [], doors[0]
+        for (along, top, across, is_box), door in zip(items, doors[1:]):
+            along += grow * (top - along)
+            across = across if is_box else along
+            row.append((s + along, along, across, is_box))
+            s += 2.0 * along + door
+        return row
+    return None
 
 
 def side_points(obstacle: Box | Cylinder, count: int = 64) -> np.ndarray:
