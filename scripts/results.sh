@@ -491,7 +491,8 @@ distill_proximity_shift_layouts() {
     done
 }
 # the same recipe with deterministic actions (evaluation, best.pt) from a Polyak average of the actor's weights:
-# horizons of 1 000 and 3 300 actor steps (8 000 and 27 000 env steps; evaluations are 16 000 apart)
+# horizons of 1 000 and 3 300 actor steps (an actor step per update, one per 4 env steps: 4 000 and 13 300 env
+# steps; evaluations are 16 000 apart)
 teacher_layouts_avg1k() { layout_teachers teacher_layouts_avg1k 12 both --set agent.policy_average_tau=0.001; }
 teacher_layouts_avg3k() { layout_teachers teacher_layouts_avg3k 12 both --set agent.policy_average_tau=0.0003; }
 # twice as many distinct layouts per run (a new one every 100 env steps instead of 200: ~200 in 320 000 steps),
