@@ -170,8 +170,8 @@ def random_layout(
     barrier = cfg.barrier_fraction > 0 and gen.random() < cfg.barrier_fraction
     last_error = None
     keep = base.scenarios if keep_scenarios else {}
+    name = f"{base.name}~layout{index}"
     for _ in range(_LAYOUT_TRIES):
-        name = f"{base.name}~layout{index}"
         world = (_draw_barriers if barrier else _draw)(base, cfg, gen, looks, name, keep)
         if barrier and not world.obstacles:
             last_error = "no barrier row fitted"
@@ -203,10 +203,7 @@ def _draw(
     """One arrangement: obstacles placed one by one where they keep ``gap_m`` from the walls, from
     each other (each box by its circumscribed circle) and from the start and goal of each of
     ``scenarios`` (which the layout keeps), and a material of its own for each."""
-    arena = base.arena
-    hw = arena.half_width_m
-    center_z = 0.5 * (arena.floor_z_m + cfg.top_z_m)
-    half_z = 0.5 * (cfg.top_z_m - arena.floor_z_m)
+    hw = base.arena.half_width_m
     wanted = int(gen.integers(cfg.obstacles[0], cfg.obstacles[1] + 1))
     placed: list[tuple[float, float, float]] = []  # (x, y, footprint radius)
     # A scenario's start and goal stand like obstacles of footprint 0: nothing within gap_m of them.
@@ -232,14 +229,32 @@ def _draw(
         ):
             continue
         placed.append((x, y, footprint))
-        material = f"layout{len(obstacles)}"
-        materials[material] = _material(material, looks)
-        center = (x, y, center_z)
-        if is_box:
-            obstacles.append(Box(center, (hx, hy, half_z), (0.0, 0.0, yaw), material))
-        else:
-            obstacles.append(Cylinder(center, radius, half_z, (0.0, 0.0, 0.0), material))
+        half = (hx, hy) if is_box else (radius, radius)
+        _add_obstacle(base, cfg, looks, obstacles, materials, (x, y), half, yaw if is_box else None)
     return _layout_world(base, name, obstacles, materials, scenarios, "obstacles")
+
+
+def _add_obstacle(
+    base: World,
+    cfg: LayoutConfig,
+    looks: np.random.Generator,
+    obstacles: list,
+    materials: dict,
+    xy: tuple[float, float],
+    half: tuple[float, float],
+    box_yaw: float | None,
+) -> None:
+    """Append a layout obstacle standing at ``xy`` from the floor to ``cfg.top_z_m``, with a look of its
+    own drawn from ``looks``: a box of horizontal half extents ``half`` turned by ``box_yaw``, or (``box_yaw``
+    None) a cylinder of radius ``half[0]``."""
+    floor = base.arena.floor_z_m
+    center, half_z = (*xy, 0.5 * (floor + cfg.top_z_m)), 0.5 * (cfg.top_z_m - floor)
+    material = f"layout{len(obstacles)}"
+    materials[material] = _material(material, looks)
+    if box_yaw is not None:
+        obstacles.append(Box(center, (*half, half_z), (0.0, 0.0, box_yaw), material))
+    else:
+        obstacles.append(Cylinder(center, half[0], half_z, (0.0, 0.0, 0.0), material))
 
 
 def _layout_world(
@@ -269,8 +284,6 @@ def _draw_barriers(
     from wall to wall, every opening a door of ``cfg.door_m``; rows that would come within ``gap_m`` of
     a kept scenario's start or goal are left out."""
     hw = base.arena.half_width_m
-    center_z = 0.5 * (base.arena.floor_z_m + cfg.top_z_m)
-    half_z = 0.5 * (cfg.top_z_m - base.arena.floor_z_m)
     rows = int(gen.integers(cfg.barriers[0], cfg.barriers[1] + 1))
     along_y = bool(gen.random() < 0.5)  # rows at x = c running along y, else at y = c along x
     depth = max(cfg.radius_m[1], cfg.box_half_m[1])  # the largest half extent across a row
@@ -297,12 +310,7 @@ def _draw_barriers(
                 break
             placed.append((x, y, hx, hy, is_box))
         for x, y, hx, hy, is_box in placed or ():
-            material = f"layout{len(obstacles)}"
-            materials[material] = _material(material, looks)
-            if is_box:
-                obstacles.append(Box((x, y, center_z), (hx, hy, half_z), (0.0, 0.0, 0.0), material))
-            else:
-                obstacles.append(Cylinder((x, y, center_z), hx, half_z, (0.0, 0.0, 0.0), material))
+            _add_obstacle(base, cfg, looks, obstacles, materials, (x, y), (hx, hy), 0.0 if is_box else None)
     return _layout_world(base, name, obstacles, materials, scenarios, "obstacles in barrier rows")
 
 
