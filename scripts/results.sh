@@ -18,7 +18,8 @@
 #         priv_pool4_64k priv_shift_pool4_64k
 #         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity
 #         distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k
-#         teacher_layouts_spl100 teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers (issue 12); report
+#         teacher_layouts_spl100 teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers
+#         teacher_layouts_avg3k_replay400k (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -41,7 +42,7 @@ ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b
 ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
 ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity"
 ALL+=" distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k teacher_layouts_spl100"
-ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers report"
+ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layouts_avg3k_replay400k report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -506,6 +507,12 @@ teacher_layouts_avg3k_barriers() {
 }
 teacher_layouts_avg3k_spl100() {
     layout_teachers teacher_layouts_avg3k_spl100 12 both --set env.layouts.steps_per_layout=100 \
+        --set agent.policy_average_tau=0.0003
+}
+# the averaged-policy teachers with a replay that keeps every transition of the run (400 000 > 320 000 steps)
+# instead of the preset's 50 000: with 16 envs a layout fills 3 200 slots, so 50 000 hold the last ~15 layouts
+teacher_layouts_avg3k_replay400k() {
+    layout_teachers teacher_layouts_avg3k_replay400k 12 both --set replay.capacity=400000 \
         --set agent.policy_average_tau=0.0003
 }
 
