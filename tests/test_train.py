@@ -8,10 +8,13 @@ import threading
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cuprl.cli import main
 from cuprl.errors import CheckpointError, ConfigError
 from cuprl.train import make_config, train
+from cuprl.train.config import Schedule
 
 TINY = [
     "env.camera.width_px=16",
@@ -229,6 +232,60 @@ def test_update_ratio_below_one_updates_every_kth_env_step_across_envs(tmp_path)
     )
     summary = train(cfg, tmp_path / "run", progress=False)
     assert (summary["step"], summary["updates"]) == (80, 15)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    steps=st.integers(1, 10_000),
+    start=st.floats(0.0, 1.0),
+    final=st.floats(1e-3, 1.0),
+    at=st.floats(0.0, 1.5),
+)
+def test_lr_scale_is_one_then_linear_to_the_final_scale(steps, start, final, at):
+    s = Schedule(steps=steps, lr_decay_from=start, lr_final_scale=final)
+    step = int(at * steps)
+    begin = start * steps
+    if step <= begin:
+        expected = 1.0
+    else:  # a naive reference: the line through (begin, 1) and (steps, final), held after steps
+        expected = 1.0 + (final - 1.0) * (min(step, steps) - begin) / (steps - begin)
+    assert s.lr_scale(step) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    assert final - 1e-12 <= s.lr_scale(step) <= 1.0
+    assert s.lr_decays == (start < 1.0)
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("lr_decay_from", 1.5),
+        ("lr_decay_from", -0.1),
+        ("lr_final_scale", 0.0),
+        ("lr_final_scale", 2),
+        ("lr_decay_from", True),
+    ],
+)
+def test_lr_schedule_config_errors(key, value):
+    with pytest.raises(ConfigError, match=f"schedule.{key}"):
+        Schedule(**{key: value})
+
+
+def test_learning_rates_fall_after_lr_decay_from_and_stay_without_it(tmp_path):
+    def run(name, *sets):
+        cfg = make_config("tiny", [*TINY, *sets], algo="sac", world="empty", steps=80, seed=0, device="cpu")
+        train(cfg, tmp_path / name, progress=False)
+        agent = torch.load(tmp_path / name / "checkpoint.pt", weights_only=False)["agent"]
+        lrs = {name: opt["param_groups"][0]["lr"] for name, opt in agent["optimizers"].items()}
+        return cfg.agent, lrs, _rows(tmp_path / name)
+
+    agent_cfg, lrs, rows = run("constant")
+    assert lrs == {"actor": agent_cfg.actor_lr, "critic": agent_cfg.critic_lr, "alpha": agent_cfg.alpha_lr}
+    assert "train/lr_scale" not in rows[-1]
+    # from step 40 on the rates fall; the last updates (at step 80) run at 0.2 of each configured rate
+    agent_cfg, lrs, rows = run("decay", "schedule.lr_decay_from=0.5", "schedule.lr_final_scale=0.2")
+    expected = {"actor": agent_cfg.actor_lr, "critic": agent_cfg.critic_lr, "alpha": agent_cfg.alpha_lr}
+    assert lrs == pytest.approx({k: 0.2 * v for k, v in expected.items()})
+    logged = {int(r["step"]): float(r["train/lr_scale"]) for r in rows if r.get("train/lr_scale")}
+    assert logged[40] == 1.0 and logged[80] < logged[60] < 1.0 and logged[80] >= 0.2
 
 
 def test_scenario_evaluation_is_logged_and_the_best_checkpoint_kept(tmp_path):

@@ -284,6 +284,16 @@ class Agent:
         )
         self.alpha_opt = adam([self.log_alpha], cfg.alpha_lr, betas=(cfg.alpha_beta1, 0.999))
 
+    def set_lr_scale(self, scale: float) -> None:
+        """Set every optimizer's learning rate to ``scale`` times its configured one (``actor_lr``,
+        ``critic_lr``, ``encoder_lr``, ``alpha_lr``): a decaying schedule (``schedule.lr_decay_from``)."""
+        cfg = self.cfg
+        base = {"actor": cfg.actor_lr, "critic": cfg.critic_lr, "alpha": cfg.alpha_lr}
+        base["encoder"] = cfg.encoder_lr
+        for name, opt in self.optimizers().items():
+            for group in opt.param_groups:
+                group["lr"] = base[name] * scale
+
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         """The agent's optimizers by name (``encoder`` absent for the state baseline)."""
         opts = {"actor": self.actor_opt, "critic": self.critic_opt, "alpha": self.alpha_opt}

@@ -106,6 +106,13 @@ class Schedule:
             ``replay.pt`` when the disk has room for it, so that ``--resume`` continues the same
             experiment (issue 12 §7); else a resume refills the replay with random actions, and
             ``config.json``'s ``resumes`` says which happened.
+        lr_decay_from: share of ``steps`` after which every learning rate of the agent (actor, critic,
+            encoder, temperature) falls linearly, to ``lr_final_scale`` times its ``agent.*_lr`` at
+            ``steps`` *(ours, issue 12; paper: constant)*; 1.0: constant. Updates at a high rate keep
+            moving the policy to the last layouts it met, and a checkpoint chosen among them is a draw;
+            a falling rate lets the last ones settle on the whole replay. A resume to more ``--steps``
+            stretches the schedule to the new length.
+        lr_final_scale: the learning rates' factor at ``steps`` when they fall, in (0, 1] *(ours: 0.1)*.
     """
 
     steps: int = 800_000
@@ -122,6 +129,8 @@ class Schedule:
     checkpoint_every_steps: int = 10_000
     overlap_env_step: bool = False
     save_replay: bool = True
+    lr_decay_from: float = 1.0
+    lr_final_scale: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("overlap_env_step", "save_replay"):
@@ -146,6 +155,12 @@ class Schedule:
                 f"schedule.select_by={self.select_by!r} ranks by the validation layouts, but "
                 "schedule.validation_layouts is 0; set it >= 1 or select_by='scenarios'"
             )
+        for name, low_open in (("lr_decay_from", False), ("lr_final_scale", True)):
+            value = getattr(self, name)
+            bad = isinstance(value, bool) or not isinstance(value, (int, float))
+            if bad or not (0 < value <= 1 if low_open else 0 <= value <= 1):
+                interval = "(0, 1]" if low_open else "[0, 1]"
+                raise ConfigError(f"schedule.{name}={value!r} must be a number in {interval}")
         ratio = self.update_ratio
         if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not 0 < ratio < math.inf:
             raise ConfigError(f"schedule.update_ratio={ratio!r} must be a finite number > 0 (paper: 1)")
@@ -155,6 +170,20 @@ class Schedule:
                     f"schedule.{name}={getattr(self, name)} must be a multiple of "
                     f"num_envs={self.num_envs} (each vector step adds num_envs env steps)"
                 )
+
+    @property
+    def lr_decays(self) -> bool:
+        """Whether the learning rates fall before ``steps`` (``lr_decay_from`` < 1)."""
+        return self.lr_decay_from < 1.0
+
+    def lr_scale(self, step: int) -> float:
+        """The learning rates' factor at env step ``step``: 1 until ``lr_decay_from * steps``, then
+        linear to ``lr_final_scale`` at ``steps`` (and after)."""
+        start = self.lr_decay_from * self.steps
+        if step <= start:
+            return 1.0
+        done = min(1.0, (step - start) / (self.steps - start))
+        return 1.0 - done * (1.0 - self.lr_final_scale)
 
     @property
     def total_updates(self) -> int:

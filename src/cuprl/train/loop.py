@@ -314,6 +314,11 @@ class _Run:
 
     def _update(self, n: int) -> None:
         t = self.timer
+        s = self.cfg.schedule
+        if n and s.lr_decays:
+            scale = s.lr_scale(self.step)
+            self.agent.set_lr_scale(scale)
+            self._record({"train/lr_scale": scale})
         for _ in range(n):
             with t("replay_sample"):
                 batch = self.replay.sample(self.agent_cfg.batch_size)
