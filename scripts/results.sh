@@ -19,7 +19,7 @@
 #         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity
 #         distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k
 #         teacher_layouts_spl100 teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers
-#         teacher_layouts_avg3k_replay400k (issue 12); report
+#         teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -42,7 +42,7 @@ ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b
 ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
 ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity"
 ALL+=" distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k teacher_layouts_spl100"
-ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layouts_avg3k_replay400k report"
+ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -514,6 +514,29 @@ teacher_layouts_avg3k_spl100() {
 teacher_layouts_avg3k_replay400k() {
     layout_teachers teacher_layouts_avg3k_replay400k 12 both --set replay.capacity=400000 \
         --set agent.policy_average_tau=0.0003
+}
+# the same runs with every learning rate falling over their second half to 0.1x (schedule.lr_decay_from=0.5):
+# the first 160 000 steps are teacher_layouts_avg3k_replay400k's (trained here with the same commands, or, with
+# BRANCH=DIR, copied from DIR/seedN: that group's run saved at its 160 000-step checkpoint and replay), then
+# resumed to 320 000 with the schedule (--resume --set)
+teacher_layouts_avg3k_replay400k_decay() {
+    local name=teacher_layouts_avg3k_replay400k_decay
+    for seed in $SEEDS; do
+        local run="$OUT/$name/seed$seed"
+        if [ -n "${BRANCH:-}" ] && [ ! -f "$run/checkpoint.pt" ]; then
+            mkdir -p "$OUT/$name" && cp -r "$BRANCH/seed$seed" "$run"
+        fi
+        train sac pool4 "$name" "$seed" 160000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
+            --set "env.layouts.obstacles=[6,9]" --set schedule.validation_layouts=12 --set schedule.select_by=both \
+            --set replay.capacity=400000 --set agent.policy_average_tau=0.0003
+        if [ "$(tail -n 1 "$run/metrics.csv" | cut -d, -f1)" != 320000 ]; then
+            "$CUPRL" train --resume "$run" --steps 320000 --set schedule.lr_decay_from=0.5 --threads 1 --no-progress
+        fi
+        for world in pool4 pool4-test; do
+            evaluate "$run" "$world"
+            evaluate_last "$run" "$world"
+        done
+    done
 }
 
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison

@@ -202,6 +202,34 @@ def test_cli_train_and_resume(tmp_path, capsys):
     assert main(["train", "--resume", str(tmp_path / "none"), "--no-progress"]) == 2
 
 
+def test_a_resume_may_change_the_learning_rate_schedule_and_records_it(tmp_path, capsys):
+    out = tmp_path / "run"
+    train(
+        make_config("tiny", TINY, algo="sac", world="empty", steps=40, seed=0, device="cpu"),
+        out,
+        progress=False,
+    )
+    before = json.loads((out / "config.json").read_text())
+    # what the run stores or learns with stays fixed: refused, naming the keys a resume may set
+    assert main(["train", "--resume", str(out), "--set", "agent.hidden_dim=64", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "agent.hidden_dim" in err and "schedule.lr_decay_from" in err
+    assert json.loads((out / "config.json").read_text()) == before  # the refused resume changed nothing
+    sets = ["--set", "schedule.lr_decay_from=0.5", "--set", "schedule.lr_final_scale=0.25"]
+    assert main(["train", "--resume", str(out), "--steps", "80", *sets, "--no-progress"]) == 0
+    data = json.loads((out / "config.json").read_text())
+    assert (data["schedule"]["lr_decay_from"], data["schedule"]["lr_final_scale"]) == (0.5, 0.25)
+    assert data["resumes"][-1]["set"] == {"schedule.lr_decay_from": 0.5, "schedule.lr_final_scale": 0.25}
+    assert data["resumes"][-1]["step"] == 40
+    agent = torch.load(out / "checkpoint.pt", weights_only=False)["agent"]
+    assert agent["optimizers"]["actor"]["param_groups"][0]["lr"] == pytest.approx(
+        0.25 * data["agent"]["actor_lr"]
+    )
+    # a later plain resume keeps the schedule the run now has
+    assert main(["train", "--resume", str(out), "--steps", "100", "--no-progress"]) == 0
+    assert json.loads((out / "config.json").read_text())["schedule"]["lr_decay_from"] == 0.5
+
+
 def test_tensorboard_events_and_load_agent(tmp_path):
     from cuprl.train import load_agent
 

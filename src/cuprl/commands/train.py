@@ -10,7 +10,7 @@ from cuprl.agents.config import ALGORITHMS
 from cuprl.argtypes import positive_int
 from cuprl.commands.options import add_device, add_set, add_threads, torch_threads
 from cuprl.errors import ConfigError
-from cuprl.train.config import PRESETS
+from cuprl.train.config import PRESETS, RESUME_SETTABLE
 
 HELP = "train an agent (SPEC §9): CSV/TensorBoard logs, evaluations, atomic checkpoints, resume"
 DESCRIPTION = (
@@ -25,7 +25,10 @@ DESCRIPTION = (
     "stopped run from its last checkpoint (optionally to a new --steps): the agent, counters and RNG states "
     "are restored, CSV rows written after the checkpoint are dropped, and the replay buffer is restored "
     "from replay.pt when it is of the checkpoint's step, else refilled with update_after_steps random-action "
-    "transitions (recorded in config.json's resumes). --out must not hold a run with a checkpoint; the "
+    "transitions (recorded in config.json's resumes). With --resume, --set may change only when the run "
+    "learns from there on, evaluates, logs and saves (schedule.lr_decay_from, lr_final_scale, "
+    "eval_every_steps, log_every_steps, checkpoint_every_steps; also recorded in resumes), e.g. to branch a "
+    "copy of a run with falling learning rates. --out must not hold a run with a checkpoint; the "
     "files of a start that never reached one are moved to OUT/aborted-<time>/. A world given as a file is "
     "copied into the run directory (world.toml), which every later reader uses. Checkpoints hold tensors "
     "and plain data only (read with torch.load(weights_only=True)). A full disk stops the run with one "
@@ -80,14 +83,21 @@ def run(args: argparse.Namespace) -> int:
             f"--{k.replace('_', '-')}"
             for k in ("algo", "world", "seed", "out", "device", "num_envs", "preset", "teacher")
             if getattr(args, k) is not None
-        ] + (["--set"] if args.set else [])
+        ]
         if given:
             raise ConfigError(
                 f"--resume continues a run with its own config.json; drop {', '.join(given)} (only --steps "
-                "may change)"
+                f"and --set of {', '.join(RESUME_SETTABLE)} may change)"
             )
         with torch_threads(args.threads):
-            summary = train(None, args.resume, resume=True, steps=args.steps, progress=not args.no_progress)
+            summary = train(
+                None,
+                args.resume,
+                resume=True,
+                steps=args.steps,
+                progress=not args.no_progress,
+                changes=list(args.set or []),
+            )
     else:
         missing = [f"--{k}" for k in ("algo", "world", "steps", "out") if getattr(args, k) is None]
         if missing:

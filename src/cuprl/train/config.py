@@ -767,6 +767,37 @@ def differences(a: RunConfig, b: RunConfig) -> list[str]:
     return sorted(k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k))
 
 
+RESUME_SETTABLE = (
+    "schedule.lr_decay_from",
+    "schedule.lr_final_scale",
+    "schedule.eval_every_steps",
+    "schedule.log_every_steps",
+    "schedule.checkpoint_every_steps",
+)
+"""Dotted keys a resume may change (``cuprl train --resume DIR --set KEY=VALUE``): when the run learns
+from here on, evaluates, logs and saves, never what it stores or its networks."""
+
+
+def with_changes(cfg: RunConfig, overrides: Mapping[str, Any] | Sequence[str]) -> tuple[RunConfig, dict]:
+    """``cfg`` with the :data:`RESUME_SETTABLE` leaves in ``overrides`` set; also the changes as a dict.
+
+    Raises:
+        ConfigError: a key outside :data:`RESUME_SETTABLE`, or a bad value.
+    """
+    pairs = _pairs(overrides)
+    refused = sorted(set(pairs) - set(RESUME_SETTABLE))
+    if refused:
+        raise ConfigError(
+            f"--resume continues a run with its own config.json; --set {', '.join(refused)} would change "
+            f"the experiment. A resume may set only {', '.join(RESUME_SETTABLE)}"
+        )
+    data = config_dict(cfg)
+    for key, value in pairs.items():
+        section, leaf = key.split(".")
+        data[section][leaf] = value
+    return config_from_dict(data, "--resume with --set"), pairs
+
+
 def with_steps(cfg: RunConfig, steps: int) -> RunConfig:
     """``cfg`` with a new ``schedule.steps`` (and what derives from it)."""
     data = config_dict(cfg)

@@ -52,7 +52,7 @@ import math
 import os
 import random
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -101,6 +101,7 @@ def train(
     progress: bool = True,
     steps: int | None = None,
     timer: PhaseTimer | None = None,
+    changes: Mapping[str, Any] | Sequence[str] = (),
 ) -> dict[str, Any]:
     """Train ``cfg.algo`` and write the run directory (see the module docstring).
 
@@ -113,6 +114,9 @@ def train(
         progress: draw a progress bar on stderr.
         steps: with ``resume``, a new total step count (>= the checkpoint's).
         timer: a :class:`PhaseTimer` that charges wall time to the loop's phases (``cuprl bench train``).
+        changes: with ``resume``, new values of :data:`~cuprl.train.config.RESUME_SETTABLE` keys (a dict
+            or ``key=value`` strings), e.g. a learning-rate schedule for the rest of the run; recorded in
+            ``config.json``'s ``resumes``.
 
     Returns:
         ``{"step", "updates", "time_s", "out_dir", "metrics"}``: metrics is the last value of every
@@ -124,7 +128,7 @@ def train(
         TrainingDivergedError: a non-finite loss; the last checkpoint is kept.
     """
     out = Path(out_dir)
-    cfg, state = open_run(cfg, out, resume, steps)
+    cfg, state = open_run(cfg, out, resume, steps, changes)
     run = _Run(cfg, out, state, logger, progress, timer)
     try:
         run.loop()
@@ -152,6 +156,7 @@ class _Run:
         from cuprl.replay import ReplayBuffer
 
         self.cfg, self.out, self.logger = cfg, out, logger
+        self.changed = dict((state or {}).get("changed", {}))  # a resume's --set (config.json's resumes)
         self.device = resolve_device(cfg.device)
         self.agent_cfg = cfg.agent
         s = cfg.schedule
@@ -269,7 +274,8 @@ class _Run:
                 self.replay.add(obs, action, reward, terminated, truncated)
                 refill += s.num_envs
         replay = "restored" if restored else f"refilled with {refill} random-action transitions"
-        record_resume(self.out, {"step": self.step, "replay": replay})
+        changed = {"set": self.changed} if self.changed else {}
+        record_resume(self.out, {"step": self.step, "replay": replay, **changed})
         return obs
 
     def _restore_replay(self) -> bool:

@@ -17,13 +17,21 @@ import json
 import os
 import pickle
 import re
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from cuprl import __version__
 from cuprl.errors import CheckpointError, ConfigError
 from cuprl.files import atomic_path, write_atomic
-from cuprl.train.config import RunConfig, config_dict, config_from_dict, differences, with_steps
+from cuprl.train.config import (
+    RunConfig,
+    config_dict,
+    config_from_dict,
+    differences,
+    with_changes,
+    with_steps,
+)
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.pt"
 BEST_FILE, REPLAY_FILE, EVAL_DIR = "best.pt", "replay.pt", "eval"
@@ -41,8 +49,17 @@ SET_ASIDE = "aborted-"
 """Prefix of the folder an unfinished start's files are moved to when a fresh start reuses ``--out``."""
 
 
-def open_run(cfg: RunConfig | None, out: Path, resume: bool, steps: int | None):
+def open_run(
+    cfg: RunConfig | None,
+    out: Path,
+    resume: bool,
+    steps: int | None,
+    changes: Mapping[str, Any] | Sequence[str] = (),
+):
     """Check and prepare ``out``; returns the config and the checkpoint state (None for a new run).
+
+    A resume takes the run's own config, with ``steps`` and the :data:`~cuprl.train.config.RESUME_SETTABLE`
+    ``changes`` applied (the state's ``"changed"`` entry then holds them, for ``config.json``'s ``resumes``).
 
     A new run refuses a directory with a checkpoint (resume it instead). A directory with a run's files
     but no checkpoint (a start that failed or was killed before its first checkpoint) does not block a
@@ -52,6 +69,8 @@ def open_run(cfg: RunConfig | None, out: Path, resume: bool, steps: int | None):
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a directory: choose a directory for the run")
     if not resume:
+        if changes:
+            raise ConfigError("train: changes= applies to a resume; give a new run its whole config")
         if cfg is None:
             raise ConfigError("train: a new run needs a RunConfig (cfg=None only with resume=True)")
         if steps is not None:
@@ -77,6 +96,8 @@ def open_run(cfg: RunConfig | None, out: Path, resume: bool, steps: int | None):
         saved = with_steps(saved, cfg.schedule.steps)
     if steps is not None:
         saved = with_steps(saved, steps)
+    if changes:
+        saved, state["changed"] = with_changes(saved, changes)
     if saved.schedule.steps < state["step"]:
         raise ConfigError(
             f"steps={saved.schedule.steps} is below the checkpoint's step {state['step']}; "
