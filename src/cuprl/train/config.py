@@ -108,10 +108,10 @@ class Schedule:
             ``config.json``'s ``resumes`` says which happened.
         lr_decay_from: share of ``steps`` after which every learning rate of the agent (actor, critic,
             encoder, temperature) falls linearly, to ``lr_final_scale`` times its ``agent.*_lr`` at
-            ``steps`` *(ours, issue 12; paper: constant)*; 1.0: constant. Updates at a high rate keep
-            moving the policy to the last layouts it met, and a checkpoint chosen among them is a draw;
-            a falling rate lets the last ones settle on the whole replay. A resume to more ``--steps``
-            stretches the schedule to the new length.
+            ``steps`` *(ours, issue 12; paper: constant)*; 1.0: constant. Meant to let the last
+            policies settle on the whole replay rather than follow the last layouts; on the layout
+            teachers it gave no gain (3 seeds, docs/results.md, session 13). A resume to more
+            ``--steps`` stretches the schedule to the new length.
         lr_final_scale: the learning rates' factor at ``steps`` when they fall, in (0, 1] *(ours: 0.1)*.
     """
 
