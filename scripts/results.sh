@@ -310,18 +310,28 @@ distill_layouts() {  # cuprl distilled on the dense random layouts from the dens
     done
 }
 
+train_layout_teacher() {  # name seed steps validation_layouts select_by [--set ...]: one dense layout teacher
+    local name=$1 seed=$2 steps=$3 layouts=$4 select_by=$5
+    shift 5
+    train sac pool4 "$name" "$seed" "$steps" "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
+        --set "env.layouts.obstacles=[6,9]" --set "schedule.validation_layouts=$layouts" \
+        --set "schedule.select_by=$select_by" "$@"
+}
+
+evaluate_layout_teacher() {  # run_dir: best and last on pool4 and pool4-test
+    for world in pool4 pool4-test; do
+        evaluate "$1" "$world"
+        evaluate_last "$1" "$world"
+    done
+}
+
 layout_teachers() {  # name validation_layouts select_by [--set ...]: the dense layout teachers, best.pt
     # chosen with held-out validation layouts; each evaluated (best and last) on pool4 and pool4-test
     local name=$1 layouts=$2 select_by=$3
     shift 3
     for seed in $SEEDS; do
-        train sac pool4 "$name" "$seed" 320000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
-            --set "env.layouts.obstacles=[6,9]" --set "schedule.validation_layouts=$layouts" \
-            --set "schedule.select_by=$select_by" "$@"
-        for world in pool4 pool4-test; do
-            evaluate "$OUT/$name/seed$seed" "$world"
-            evaluate_last "$OUT/$name/seed$seed" "$world"
-        done
+        train_layout_teacher "$name" "$seed" 320000 "$layouts" "$select_by" "$@"
+        evaluate_layout_teacher "$OUT/$name/seed$seed"
     done
 }
 
@@ -511,10 +521,8 @@ teacher_layouts_avg3k_spl100() {
 }
 # the averaged-policy teachers with a replay that keeps every transition of the run (400 000 > 320 000 steps)
 # instead of the preset's 50 000: with 16 envs a layout fills 3 200 slots, so 50 000 hold the last ~15 layouts
-teacher_layouts_avg3k_replay400k() {
-    layout_teachers teacher_layouts_avg3k_replay400k 12 both --set replay.capacity=400000 \
-        --set agent.policy_average_tau=0.0003
-}
+REPLAY400K=(--set replay.capacity=400000 --set agent.policy_average_tau=0.0003)
+teacher_layouts_avg3k_replay400k() { layout_teachers teacher_layouts_avg3k_replay400k 12 both "${REPLAY400K[@]}"; }
 # the same runs with every learning rate falling over their second half to 0.1x (schedule.lr_decay_from=0.5):
 # the first 160 000 steps are teacher_layouts_avg3k_replay400k's (trained here with the same commands, or, with
 # BRANCH=DIR, copied from DIR/seedN: that group's run saved at its 160 000-step checkpoint and replay), then
@@ -526,16 +534,11 @@ teacher_layouts_avg3k_replay400k_decay() {
         if [ -n "${BRANCH:-}" ] && [ ! -f "$run/checkpoint.pt" ]; then
             mkdir -p "$OUT/$name" && cp -r "$BRANCH/seed$seed" "$run"
         fi
-        train sac pool4 "$name" "$seed" 160000 "${EVERY[@]}" "${SAC_B64[@]}" "${LAYOUTS[@]}" \
-            --set "env.layouts.obstacles=[6,9]" --set schedule.validation_layouts=12 --set schedule.select_by=both \
-            --set replay.capacity=400000 --set agent.policy_average_tau=0.0003
+        train_layout_teacher "$name" "$seed" 160000 12 both "${REPLAY400K[@]}"
         if [ "$(tail -n 1 "$run/metrics.csv" | cut -d, -f1)" != 320000 ]; then
             "$CUPRL" train --resume "$run" --steps 320000 --set schedule.lr_decay_from=0.5 --threads 1 --no-progress
         fi
-        for world in pool4 pool4-test; do
-            evaluate "$run" "$world"
-            evaluate_last "$run" "$world"
-        done
+        evaluate_layout_teacher "$run"
     done
 }
 

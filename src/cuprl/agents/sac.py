@@ -288,8 +288,12 @@ class Agent:
         """Set every optimizer's learning rate to ``scale`` times its configured one (``actor_lr``,
         ``critic_lr``, ``encoder_lr``, ``alpha_lr``): a decaying schedule (``schedule.lr_decay_from``)."""
         cfg = self.cfg
-        base = {"actor": cfg.actor_lr, "critic": cfg.critic_lr, "alpha": cfg.alpha_lr}
-        base["encoder"] = cfg.encoder_lr
+        base = {
+            "actor": cfg.actor_lr,
+            "critic": cfg.critic_lr,
+            "alpha": cfg.alpha_lr,
+            "encoder": cfg.encoder_lr,
+        }
         for name, opt in self.optimizers().items():
             for group in opt.param_groups:
                 group["lr"] = base[name] * scale

@@ -711,13 +711,17 @@ def make_config(
     algo = pairs.get("algo", data.get("algo", RunConfig.__dataclass_fields__["algo"].default))
     if preset in STATE_PRESETS and ALGORITHMS.get(algo, {}).get("policy_input") == "state":
         data = _merge(data, STATE_PRESETS[preset])
+    return config_from_dict(_set_leaves(data, pairs), f"preset {preset!r} with --set")
+
+
+def _set_leaves(data: dict[str, Any], pairs: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` (a plain tree) with each dotted key of ``pairs`` set, each checked by :func:`check_key`."""
     for key, value in pairs.items():
-        path = check_key(key)
         node: Any = value
-        for name in reversed(path):
+        for name in reversed(check_key(key)):
             node = {name: node}
         data = _merge(data, node)
-    return config_from_dict(data, f"preset {preset!r} with --set")
+    return data
 
 
 def _pairs(overrides: Mapping[str, Any] | Sequence[str]) -> dict[str, Any]:
@@ -791,11 +795,7 @@ def with_changes(cfg: RunConfig, overrides: Mapping[str, Any] | Sequence[str]) -
             f"--resume continues a run with its own config.json; --set {', '.join(refused)} would change "
             f"the experiment. A resume may set only {', '.join(RESUME_SETTABLE)}"
         )
-    data = config_dict(cfg)
-    for key, value in pairs.items():
-        section, leaf = key.split(".")
-        data[section][leaf] = value
-    return config_from_dict(data, "--resume with --set"), pairs
+    return config_from_dict(_set_leaves(config_dict(cfg), pairs), "--resume with --set"), pairs
 
 
 def with_steps(cfg: RunConfig, steps: int) -> RunConfig:
