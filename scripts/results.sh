@@ -542,6 +542,13 @@ teacher_layouts_avg3k_replay400k_decay() {
     done
 }
 
+# the whole-run replay teachers with the body-frame velocity and yaw rate in the pose (env.task.pose=paper_vel: the
+# laser baselines of Tai et al. and Grando et al. feed the policy its previous velocities; with the kinematic
+# model's lag of one control period the velocity an action meets is otherwise unobserved)
+teacher_layouts_avg3k_replay400k_vel() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel 12 both "${REPLAY400K[@]}" --set env.task.pose=paper_vel
+}
+
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
     for seed in $SEEDS; do
         train cuprl maze cuprl_maze "$seed" 64000

@@ -49,13 +49,19 @@ _PITCH = (
     "rad",
     "atan2(goal z - z, horizontal distance), in [-pi/2, pi/2]; positive: goal above",
 )
+_Z = ("z", "m", "vehicle height above the water surface (negative under water)")
 #: The pose vector's components per mode (:func:`cuprl.sim.task.pose_vector`): (name, unit, meaning).
 POSE_COMPONENTS: dict[str, tuple[tuple[str, str, str], ...]] = {
-    "paper": (
+    "paper": (_DIST, _YAW, _PITCH, _Z),
+    "paper_vel": (
         _DIST,
         _YAW,
         _PITCH,
-        ("z", "m", "vehicle height above the water surface (negative under water)"),
+        _Z,
+        ("forward_speed", "m/s", "velocity along the heading (cos yaw, sin yaw, 0)"),
+        ("lateral_speed", "m/s", "velocity along (-sin yaw, cos yaw, 0); positive: to the left"),
+        ("vertical_speed", "m/s", "velocity along world +z (up)"),
+        ("yaw_rate", "rad/s", "rate of the yaw, CCW positive"),
     ),
     "ref9": (
         _YAW,

@@ -8,7 +8,8 @@ environments as tensors; the single env is the vector env with N = 1.
 pose=Box(lo, hi, (P,), float32))``
 with k = ``frame_stack`` (3, paper) frames, oldest first; RGB channels are (R, G, B) per frame; depth is
 ``round(255 * d / 5 m)`` with invalid pixels 255; the pose vector is ``[d_t, yaw error, pitch to goal,
-z]`` (``pose="paper"``, P = 4) or the ref code's 9 values (``pose="ref9"``).
+z]`` (``pose="paper"``, P = 4), the ref code's 9 values (``pose="ref9"``), or the paper's 4 and the
+body-frame velocity and yaw rate (``pose="paper_vel"``, P = 8).
 
 With ``range_sensor=True`` the Dict gains ``ranges=Box(0.5, 10, (20,), float32)``: the 20 beams of the
 horizontal range sensor in metres (SPEC §4, ref code; bounds and beam count from

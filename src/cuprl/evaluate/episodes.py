@@ -270,7 +270,7 @@ def _record(frames, obs, info, row_episode, rows_mask, pose_mode: str) -> None:
 
 def heading_from_pose(pose: np.ndarray, position: np.ndarray, goal: np.ndarray, mode: str) -> float:
     """The vehicle's yaw (rad) from its pose vector's yaw error and the bearing of the goal."""
-    yaw_error = float(pose[1] if mode == "paper" else pose[0])
+    yaw_error = float(pose[0] if mode == "ref9" else pose[1])
     bearing = math.atan2(goal[1] - position[1], goal[0] - position[0])
     return math.remainder(bearing - yaw_error, 2 * math.pi)
 

@@ -26,7 +26,8 @@ EVENT_COLLIDED = 2
 EVENT_TIMEOUT = 3
 EVENT_NAMES = ("none", "arrived", "collided", "timeout")
 
-POSE_MODES = ("paper", "ref9")
+POSE_MODES = ("paper", "ref9", "paper_vel")
+POSE_DIMS = {"paper": 4, "ref9": 9, "paper_vel": 8}
 REWARD_MODES = ("paper", "ref")
 _LIMITS = VehicleLimits()
 """The vehicle's limits have one home, the world checks' :class:`VehicleLimits` (torch-free, so loading a
@@ -146,7 +147,7 @@ class TaskConfig:
     @property
     def pose_dim(self) -> int:
         """Length of the pose vector."""
-        return 4 if self.pose == "paper" else 9
+        return POSE_DIMS[self.pose]
 
     @property
     def collision_clearance_m(self) -> float:
@@ -161,34 +162,66 @@ class TaskConfig:
         return self.scenario is None
 
 
+VELOCITY_BOUND_MPS = 10.0
+"""m/s, the loose bound of each velocity component of the ``paper_vel`` pose (the commands reach 0.3; a
+fall in air under the ``hydrone`` model stays well below it inside the ceiling limit)."""
+YAW_RATE_BOUND_RPS = 10.0
+"""rad/s, the loose bound of the ``paper_vel`` pose's yaw rate (the commands reach 0.3)."""
+
+
 def pose_bounds(mode: str, half_width_m: float) -> tuple[list[float], list[float]]:
     """Loose (low, high) bounds of the pose vector inside an arena of the given half width."""
     pi, half_pi, reach = math.pi, math.pi / 2, 2.0 * math.sqrt(3.0) * (half_width_m + 1.0)
+    paper_lo, paper_hi = [0.0, -pi, -half_pi, -2.0], [reach, pi, half_pi, 6.0]
     if mode == "paper":
-        return [0.0, -pi, -half_pi, -2.0], [reach, pi, half_pi, 6.0]
+        return paper_lo, paper_hi
+    if mode == "paper_vel":
+        v, w = VELOCITY_BOUND_MPS, YAW_RATE_BOUND_RPS
+        return [*paper_lo, -v, -v, -v, -w], [*paper_hi, v, v, v, w]
     xyz_lo, xyz_hi = [-half_width_m - 1, -half_width_m - 1, -2.0], [half_width_m + 1, half_width_m + 1, 6.0]
     return [-pi, -half_pi, 0.0, *xyz_lo, *xyz_lo], [pi, half_pi, reach, *xyz_hi, *xyz_hi]
 
 
-def pose_vector(pos: Tensor, yaw: Tensor, goal: Tensor, mode: str = "paper") -> Tensor:
+def pose_vector(
+    pos: Tensor,
+    yaw: Tensor,
+    goal: Tensor,
+    mode: str = "paper",
+    vel: Tensor | None = None,
+    yaw_rate: Tensor | None = None,
+) -> Tensor:
     """The pose observation.
 
     Args:
         pos: (N, 3) m. yaw: (N,) rad. goal: (N, 3) m.
-        mode: "paper" or "ref9" (see :class:`TaskConfig`).
+        mode: "paper", "ref9" or "paper_vel" (see :class:`TaskConfig`).
+        vel: (N, 3) m/s world-frame velocity and yaw_rate: (N,) rad/s; needed by "paper_vel" only.
 
     Returns:
-        (N, 4) or (N, 9) float32. Angles in rad: yaw error in (-pi, pi] (positive: goal to the left),
-        pitch to goal in [-pi/2, pi/2] (positive: goal above).
+        (N, 4), (N, 9) or (N, 8) float32. Angles in rad: yaw error in (-pi, pi] (positive: goal to the
+        left), pitch to goal in [-pi/2, pi/2] (positive: goal above). "paper_vel" appends the velocity in
+        the body frame: forward (along the heading), lateral (positive left), vertical (world up), and
+        the yaw rate.
+
+    Raises:
+        ValueError: "paper_vel" without ``vel`` or ``yaw_rate``.
     """
     delta = goal - pos
     horizontal = torch.sqrt(delta[:, 0] ** 2 + delta[:, 1] ** 2)
     dist = torch.sqrt(horizontal**2 + delta[:, 2] ** 2)
     yaw_err = wrap_angle(torch.atan2(delta[:, 1], delta[:, 0]) - yaw)
     pitch = torch.atan2(delta[:, 2], horizontal)
-    if mode == "paper":
-        return torch.stack([dist, yaw_err, pitch, pos[:, 2]], -1)
-    return torch.cat([torch.stack([yaw_err, pitch, dist], -1), pos, goal], -1)
+    if mode == "ref9":
+        return torch.cat([torch.stack([yaw_err, pitch, dist], -1), pos, goal], -1)
+    paper = [dist, yaw_err, pitch, pos[:, 2]]
+    if mode == "paper_vel":
+        if vel is None or yaw_rate is None:
+            raise ValueError("pose mode 'paper_vel' needs the vehicle's velocity and yaw rate")
+        cos, sin = torch.cos(yaw), torch.sin(yaw)
+        forward = cos * vel[:, 0] + sin * vel[:, 1]
+        lateral = cos * vel[:, 1] - sin * vel[:, 0]
+        paper += [forward, lateral, vel[:, 2], yaw_rate]
+    return torch.stack(paper, -1)
 
 
 def distance(pos: Tensor, goal: Tensor) -> Tensor:
