@@ -4,6 +4,7 @@ and CUDA against CPU."""
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import gymnasium
@@ -110,6 +111,23 @@ def test_pose_ref9_option_gives_nine_values(make_env):
     obs, info = env.reset(seed=0)
     np.testing.assert_allclose(obs["pose"][3:6], info["position"], rtol=0, atol=1e-6)
     np.testing.assert_allclose(obs["pose"][6:9], info["goal"], rtol=0, atol=1e-6)
+
+
+def test_pose_paper_vel_observes_the_velocity_the_kinematic_model_tracks(make_env):
+    env = make_env(pose="paper_vel", dynamics="kinematic", world="empty")
+    assert env.observation_space["pose"].shape == (8,)
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs["pose"][4:], 0.0)  # at rest after a reset
+    full_ahead_turning_left = np.array([1.0, 1.0, 0.0], dtype=np.float32)  # 0.3 m/s, 0.3 rad/s
+    for _ in range(15):  # 3 s: 15 time constants of the first-order tracking
+        obs, *_ = env.step(full_ahead_turning_left)
+        assert env.observation_space["pose"].contains(obs["pose"])
+    forward, lateral, vertical, yaw_rate = obs["pose"][4:]
+    # the world velocity lags the turning heading by the tracking's time constant: v = 0.3 m/s at an
+    # angle of tau x yaw rate behind it
+    lag = 0.2 * 0.3
+    np.testing.assert_allclose([forward, lateral], [0.3 * math.cos(lag), -0.3 * math.sin(lag)], atol=2e-3)
+    np.testing.assert_allclose([vertical, yaw_rate], [0.0, 0.3], atol=1e-4)
 
 
 # ------------------------------------------------------------------------------------------------ seeding

@@ -26,6 +26,7 @@ from cuprl.ros.contract import (
     PolicyController,
 )
 from cuprl.ros.sim_robot import SimRobot, build_robot
+from cuprl.sim import task
 from cuprl.sim.dynamics import CommandLimits, action_to_command
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -184,7 +185,7 @@ def test_frame_stack_order_equals_the_envs(vector_env):
 
 
 def test_pose_vector_equals_the_envs_for_the_same_state(vector_env):
-    for mode in ("paper", "ref9"):
+    for mode in task.POSE_MODES:
         env = vector_env(pose=mode)
         obs, info = env.reset_tensor(seed=11)
         rng = np.random.default_rng(1)
@@ -192,12 +193,36 @@ def test_pose_vector_equals_the_envs_for_the_same_state(vector_env):
             body = env._state.body
             yaw = float(body.yaw[0])
             q = contract.quaternion_from_yaw(yaw)  # through the Odometry message's quaternion
+            vx, vy, vz = (float(v) for v in body.vel[0])  # and its body-frame twist
+            linear = (math.cos(yaw) * vx + math.sin(yaw) * vy, math.cos(yaw) * vy - math.sin(yaw) * vx, vz)
             pose = contract.pose_from_odometry(
-                info["position"][0], contract.yaw_from_quaternion(*q), info["goal"][0], mode
+                info["position"][0],
+                contract.yaw_from_quaternion(*q),
+                info["goal"][0],
+                mode,
+                linear,
+                float(body.yaw_rate[0]),
             )
             assert pose.dtype == np.float32
             np.testing.assert_allclose(pose, obs.pose[0].numpy(), rtol=1e-5, atol=1e-5)
             obs, _, _, _, info = env.step_tensor(rng.uniform(-1, 1, (1, 3)).astype(np.float32))
+
+
+def test_paper_vel_pose_without_the_twist_is_refused():
+    with pytest.raises(ConfigError, match="twist"):
+        contract.pose_from_odometry((0.0, 0.0, 1.0), 0.0, (2.0, 0.0, 1.0), "paper_vel")
+
+
+def test_controller_passes_the_odometry_twist_to_a_paper_vel_policy():
+    policy = RecordingPolicy(pose="paper_vel")
+    ctl = PolicyController(policy, goal=(2.0, 0.0, 1.0))
+    ctl.on_image(0.0, frame(10))
+    ctl.on_odometry(0.0, (0.0, 0.0, 1.0), math.pi / 2, (0.3, -0.1, 0.05), 0.2)
+    ctl.tick(0.0)
+    _, pose = policy.calls[-1]
+    np.testing.assert_allclose(pose[4:], [0.3, -0.1, 0.05, 0.2], rtol=0, atol=1e-6)
+    with pytest.raises(ConfigError, match="not finite"):
+        ctl.on_odometry(0.1, (0.0, 0.0, 1.0), 0.0, (math.nan, 0.0, 0.0), 0.0)
 
 
 def test_controller_feeds_the_policy_the_envs_observation(vector_env):

@@ -9,6 +9,8 @@ import math
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cuprl.errors import ConfigError
 from cuprl.sim import rng, task
@@ -173,6 +175,32 @@ def test_ref9_pose_layout_is_yaw_err_pitch_d_position_goal():
     d, yaw_err, pitch, _ = paper.tolist()
     torch.testing.assert_close(ref9, t([yaw_err, pitch, d, 0.5, -1.0, 2.0, -1.5, 2.0, -0.4]))
     assert TaskConfig(pose="ref9").pose_dim == 9 and PAPER.pose_dim == 4
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    yaw=st.floats(-math.pi, math.pi),
+    vel=st.tuples(*(st.floats(-1.0, 1.0),) * 3),
+    yaw_rate=st.floats(-1.0, 1.0),
+)
+def test_paper_vel_pose_is_the_paper_pose_and_the_body_frame_velocity(yaw, vel, yaw_rate):
+    pos, goal = t([[0.5, -1.0, 2.0]]), t([[-1.5, 2.0, -0.4]])
+    out = task.pose_vector(pos, t([yaw]), goal, "paper_vel", t([vel]), t([yaw_rate]))[0]
+    assert out.shape == (8,) and out.dtype == torch.float32
+    torch.testing.assert_close(out[:4], task.pose_vector(pos, t([yaw]), goal, "paper")[0])
+    # oracle: the world velocity in the frame whose x is the heading and y its left, by a rotation matrix
+    c, s = math.cos(yaw), math.sin(yaw)
+    rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    body = rotation.T @ np.asarray(vel)
+    np.testing.assert_allclose(out[4:].numpy(), [*body, yaw_rate], rtol=0, atol=1e-6)
+    assert TaskConfig(pose="paper_vel").pose_dim == 8
+    low, high = task.pose_bounds("paper_vel", 5.0)
+    assert np.all(np.asarray(low) <= out.numpy()) and np.all(out.numpy() <= np.asarray(high))
+
+
+def test_paper_vel_pose_needs_the_velocity():
+    with pytest.raises(ValueError, match="paper_vel"):
+        task.pose_vector(t([[0, 0, 1]]), t([0.0]), t([[1, 0, 1]]), "paper_vel")
 
 
 def test_distance_is_euclidean():

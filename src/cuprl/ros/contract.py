@@ -133,21 +133,43 @@ def quaternion_from_yaw(yaw: float) -> tuple[float, float, float, float]:
 
 
 def pose_from_odometry(
-    position: Sequence[float], yaw: float, goal: Sequence[float], mode: str = "paper"
+    position: Sequence[float],
+    yaw: float,
+    goal: Sequence[float],
+    mode: str = "paper",
+    linear: Sequence[float] | None = None,
+    yaw_rate: float | None = None,
 ) -> np.ndarray:
     """The env's pose vector for a vehicle at ``position`` (m, ENU) with ``yaw`` (rad), towards ``goal`` (m).
 
-    Computed by :func:`cuprl.sim.task.pose_vector` itself (float32, like the simulator).
+    Computed by :func:`cuprl.sim.task.pose_vector` itself (float32, like the simulator). ``linear`` (m/s,
+    body frame: forward, left, up, as ``nav_msgs/Odometry``'s twist) and ``yaw_rate`` (rad/s) are needed by
+    the ``paper_vel`` mode only.
 
     Returns:
-        (4,) ``[d_t, yaw error, pitch to goal, z]`` for ``mode="paper"``, (9,) for ``"ref9"``.
+        (4,) ``[d_t, yaw error, pitch to goal, z]`` for ``mode="paper"``, (9,) for ``"ref9"``, (8,) for
+        ``"paper_vel"``.
+
+    Raises:
+        ConfigError: an unknown mode, or ``paper_vel`` without the twist.
     """
     if mode not in task.POSE_MODES:
         raise ConfigError(f"pose mode {mode!r} is not valid; choose one of {', '.join(task.POSE_MODES)}")
     pos = torch.tensor([list(position)], dtype=torch.float32)
     goal_t = torch.tensor([list(goal)], dtype=torch.float32)
     yaw_t = wrap_angle(torch.tensor([yaw], dtype=torch.float32))
-    return task.pose_vector(pos, yaw_t, goal_t, mode)[0].numpy()
+    vel = rate = None
+    if mode == "paper_vel":
+        if linear is None or yaw_rate is None:
+            raise ConfigError(
+                "the policy's pose mode 'paper_vel' needs the vehicle's velocity: give the odometry's "
+                "body-frame twist (linear and yaw rate)"
+            )
+        forward, left, up = (float(v) for v in linear)
+        c, s = math.cos(yaw), math.sin(yaw)
+        vel = torch.tensor([[c * forward - s * left, s * forward + c * left, up]], dtype=torch.float32)
+        rate = torch.tensor([float(yaw_rate)], dtype=torch.float32)
+    return task.pose_vector(pos, yaw_t, goal_t, mode, vel, rate)[0].numpy()
 
 
 def action_to_velocity(action: np.ndarray, limits: CommandLimits | None = None) -> np.ndarray:
@@ -287,6 +309,7 @@ class PolicyController:
         self._frame_t: float | None = None
         self._position: tuple[float, float, float] | None = None
         self._yaw = 0.0
+        self._twist: tuple[float, float, float, float] | None = None
         self._odom_t: float | None = None
         self._goal: tuple[float, float, float] | None = None
         self._reached: tuple[float, float, float] | None = None
@@ -313,16 +336,30 @@ class PolicyController:
         self._frame = fit_frame(frame, self.spec.image_size)
         self._frame_t = t_s
 
-    def on_odometry(self, t_s: float, position: Sequence[float], yaw: float) -> None:
-        """The latest vehicle position (3,) m and yaw (rad), received at ``t_s``.
+    def on_odometry(
+        self,
+        t_s: float,
+        position: Sequence[float],
+        yaw: float,
+        linear: Sequence[float] | None = None,
+        yaw_rate: float | None = None,
+    ) -> None:
+        """The latest vehicle position (3,) m and yaw (rad), received at ``t_s``, with the body-frame
+        twist (``linear`` (3,) m/s forward, left, up; ``yaw_rate`` rad/s) when the odometry has it (the
+        ``paper_vel`` pose needs it).
 
         Raises:
             ConfigError: a non-finite value (the message is ignored; the odometry goes stale).
         """
         values = (float(position[0]), float(position[1]), float(position[2]), float(yaw))
-        if not all(math.isfinite(v) for v in values):
-            raise ConfigError(f"odometry position {tuple(position)} / yaw {yaw} is not finite")
-        self._position, self._yaw = values[:3], values[3]
+        twist = None
+        if linear is not None and yaw_rate is not None:
+            twist = (float(linear[0]), float(linear[1]), float(linear[2]), float(yaw_rate))
+        if not all(math.isfinite(v) for v in values + (twist or ())):
+            raise ConfigError(
+                f"odometry position {tuple(position)} / yaw {yaw} / twist {linear}, {yaw_rate} is not finite"
+            )
+        self._position, self._yaw, self._twist = values[:3], values[3], twist
         self._odom_t = t_s
 
     def stop_reason(self, now_s: float) -> str | None:
@@ -349,7 +386,8 @@ class PolicyController:
             if self._stopped:
                 self.stack.reset()
             stack = self.stack.push(self._frame)
-            pose = pose_from_odometry(self._position, self._yaw, self._goal, self.spec.pose)
+            linear, rate = (self._twist[:3], self._twist[3]) if self._twist else (None, None)
+            pose = pose_from_odometry(self._position, self._yaw, self._goal, self.spec.pose, linear, rate)
             action = np.asarray(self.policy.act(stack, pose), dtype=np.float32).reshape(-1)
             if action.shape != (3,):
                 raise ConfigError(f"the policy returned an action of shape {action.shape}; expected (3,)")

@@ -67,10 +67,11 @@ class PolicyNode:
 
     def _on_odom(self, msg) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        v, w = msg.twist.twist.linear, msg.twist.twist.angular
         yaw = contract.yaw_from_quaternion(q.x, q.y, q.z, q.w)
         try:
             with self._lock:
-                self.controller.on_odometry(self.rospy.get_time(), (p.x, p.y, p.z), yaw)
+                self.controller.on_odometry(self.rospy.get_time(), (p.x, p.y, p.z), yaw, (v.x, v.y, v.z), w.z)
         except ConfigError as exc:  # the odometry then goes stale and the vehicle stops
             self.rospy.logerr_throttle(5.0, f"cuprl ros-node: ignoring odometry: {exc}")
 

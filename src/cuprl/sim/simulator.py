@@ -447,7 +447,9 @@ class Simulator:
         return StepResult(
             frames=frames,
             ranges=ranges,
-            pose=task.pose_vector(body.pos, body.yaw, state.goal, self.cfg.task.pose, body.vel, body.yaw_rate),
+            pose=task.pose_vector(
+                body.pos, body.yaw, state.goal, self.cfg.task.pose, body.vel, body.yaw_rate
+            ),
             reward=zeros,
             terminated=false,
             truncated=false,
