@@ -128,8 +128,8 @@ def train(
         TrainingDivergedError: a non-finite loss; the last checkpoint is kept.
     """
     out = Path(out_dir)
-    cfg, state = open_run(cfg, out, resume, steps, changes)
-    run = _Run(cfg, out, state, logger, progress, timer)
+    cfg, state, changed = open_run(cfg, out, resume, steps, changes)
+    run = _Run(cfg, out, state, logger, progress, timer, changed)
     try:
         run.loop()
     finally:
@@ -148,6 +148,7 @@ class _Run:
         logger: Logger | None,
         bar: bool,
         timer: PhaseTimer | None = None,
+        changed: dict[str, Any] | None = None,
     ):
         import gymnasium
 
@@ -156,7 +157,7 @@ class _Run:
         from cuprl.replay import ReplayBuffer
 
         self.cfg, self.out, self.logger = cfg, out, logger
-        self.changed = dict((state or {}).get("changed", {}))  # a resume's --set (config.json's resumes)
+        self.changed = dict(changed or {})  # a resume's --set (config.json's resumes)
         self.device = resolve_device(cfg.device)
         self.agent_cfg = cfg.agent
         s = cfg.schedule

@@ -56,10 +56,11 @@ def open_run(
     steps: int | None,
     changes: Mapping[str, Any] | Sequence[str] = (),
 ):
-    """Check and prepare ``out``; returns the config and the checkpoint state (None for a new run).
+    """Check and prepare ``out``; returns the config, the checkpoint state (None for a new run) and the
+    changes applied, ``{dotted key: value}`` (empty but for a resume with ``changes``).
 
     A resume takes the run's own config, with ``steps`` and the :data:`~cuprl.train.config.RESUME_SETTABLE`
-    ``changes`` applied (the state's ``"changed"`` entry then holds them, for ``config.json``'s ``resumes``).
+    ``changes`` applied (what the third value holds, for ``config.json``'s ``resumes``).
 
     A new run refuses a directory with a checkpoint (resume it instead). A directory with a run's files
     but no checkpoint (a start that failed or was killed before its first checkpoint) does not block a
@@ -84,7 +85,7 @@ def open_run(
         out.mkdir(parents=True, exist_ok=True)
         _write_config(config_path, cfg)
         _keep_world(cfg, out)
-        return cfg, None
+        return cfg, None, {}
     saved, state = read_checkpoint(out, resolve_world=False)
     if cfg is not None:
         diff = differences(cfg, saved)
@@ -96,15 +97,16 @@ def open_run(
         saved = with_steps(saved, cfg.schedule.steps)
     if steps is not None:
         saved = with_steps(saved, steps)
+    changed: dict[str, Any] = {}
     if changes:
-        saved, state["changed"] = with_changes(saved, changes)
+        saved, changed = with_changes(saved, changes)
     if saved.schedule.steps < state["step"]:
         raise ConfigError(
             f"steps={saved.schedule.steps} is below the checkpoint's step {state['step']}; "
             f"pass --steps >= {state['step']}"
         )
     _write_config(config_path, saved)  # a new --steps becomes the run's total
-    return saved, state
+    return saved, state, changed
 
 
 def _set_aside_unfinished(out: Path) -> None:
