@@ -549,6 +549,14 @@ teacher_layouts_avg3k_replay400k_vel() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel 12 both "${REPLAY400K[@]}" --set env.task.pose=paper_vel
 }
 
+# the same with each range beam the nearest of 5 rays over its sector (env.range_sensor.rays_per_beam=5): every
+# pool4-test failure of teacher_layouts_avg3k_replay400k_vel ends at the square column, whose corner a single
+# ray per beam can miss
+teacher_layouts_avg3k_replay400k_vel_rays5() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_rays5 12 both "${REPLAY400K[@]}" --set env.task.pose=paper_vel \
+        --set env.range_sensor.rays_per_beam=5
+}
+
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
     for seed in $SEEDS; do
         train cuprl maze cuprl_maze "$seed" 64000
