@@ -25,20 +25,20 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
-CPU_CUPRL_STEPS = 16_000
+CPU_CUPRL_STEPS = 32_000
 
 
 @pytest.fixture(scope="session")
 def cpu_cuprl_run(tmp_path_factory):
-    """A run directory: ``cuprl``, ``cpu`` preset, ``empty``, 16 000 steps (the demo's), seed 0, one torch
-    thread, evaluations (with the scenarios) every 4000 steps as the preset does (about 4-7 min on 2
+    """A run directory: ``cuprl``, ``cpu`` preset, ``empty``, 32 000 steps (the demo's), seed 0, one torch
+    thread, evaluations (with the scenarios) every 8000 steps as the demo does (about 2-5 min on 2
     cores). Trained once per session for the learning test and the ROS closed loop."""
     from cuprl.train import make_config, train
 
     run = tmp_path_factory.mktemp("cpu_cuprl") / "run"
     cfg = make_config(
         "cpu",
-        ["schedule.eval_every_steps=4000", "schedule.checkpoint_every_steps=4000"],  # the demo's
+        ["schedule.eval_every_steps=8000", "schedule.checkpoint_every_steps=8000"],  # the demo's
         algo="cuprl",
         world="empty",
         steps=CPU_CUPRL_STEPS,

@@ -12,9 +12,10 @@ thousand steps later (measured: sac seed 0 at 12 000 steps without evaluations, 
   (~1 min): the training evaluations first reached 4 of 4 in both scenarios at 12 000 / 18 000 / 8000
   steps for seeds 0 / 1 / 2, and their best checkpoints 16 of 16 in both (seed 1 failed at 12 000
   steps, too few updates at this ratio);
-- ``cuprl`` (RGB + pose), 16 000 steps (the demo's, ~3-5 min): its best checkpoints reached 50 of 50 in
-  both scenarios for seeds 0, 1 and 2; with 12 000 steps seed 0 timed out in every air-water episode
-  (after this session's change of the simulator's float rounding; seeds 1 and 2: 50 of 50).
+- ``cuprl`` (RGB + pose), 32 000 steps (the demo's, ~2-5 min; the preset's one update per 16 env steps
+  with the env step overlapped, session 15 of 2026-12-23): in 64 000-step runs of seeds 0, 1 and 2 the
+  training evaluations reached 4 of 4 in both scenarios at 32 000 steps, and the best checkpoints 200 of
+  200 in both. With the preset's earlier one update per 4, 16 000 steps gave 50 of 50 for the same seeds.
 
 The bounds asserted leave room for other seeds and machines: sac >= 80 %, cuprl >= 50 % per scenario.
 """
@@ -67,8 +68,8 @@ def test_cpu_sac_reaches_the_goal_in_both_scenarios_of_empty(tmp_path):
 
 def test_cpu_cuprl_reaches_the_goal_from_rgb_and_pose_on_empty(cpu_cuprl_run):
     cfg, _, step = load_agent(cpu_cuprl_run)
-    assert (cfg.algo, cfg.world, step) == ("cuprl", "empty", 16_000)
-    assert load_agent(cpu_cuprl_run, which="best")[2] in (4000, 8000, 12_000, 16_000)
+    assert (cfg.algo, cfg.world, step) == ("cuprl", "empty", 32_000)
+    assert load_agent(cpu_cuprl_run, which="best")[2] in (8000, 16_000, 24_000, 32_000)
     assert not cfg.env_config(evaluation=True).camera.render_depth  # acts without depth
     rates = _scenario_success(cpu_cuprl_run)
     assert all(rate >= 0.5 for rate in rates.values()), rates

@@ -273,7 +273,7 @@ TRAINED_POLICY = os.environ.get("CUPRL_ROS_POLICY")  # an exported model to use 
 
 
 def test_briefly_trained_policy_closes_the_distance_to_the_goal(ros, tmp_path, cpu_cuprl_run):
-    # cpu_cuprl_run (tests/conftest.py): cuprl, cpu preset, 16 000 steps on empty, shared with
+    # cpu_cuprl_run (tests/conftest.py): cuprl, cpu preset, 32 000 steps on empty, shared with
     # tests/test_learning.py. Measured with the earlier tiny 3000-step run: 8.12 -> 6.49 m in 10 s (not
     # re-measured with this one; the assertion below is unchanged).
     def model() -> Path:

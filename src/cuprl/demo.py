@@ -10,8 +10,8 @@ What it writes under ``--out`` (default ``out/demo/``), in order::
     demo.json                   what the demo owns in ``--out`` (a rerun replaces it) and its numbers
 
 The ``cpu`` preset learns in minutes on a CPU (32 px images, small networks, 16 envs, 3-step returns,
-one update per 4 env steps; see docs/results.md); 16 000 steps are far from the paper's ~800 000, and
-the report says what was measured, nothing more.
+one update per 16 env steps with the env step overlapped; see docs/results.md); 32 000 steps are far
+from the paper's ~800 000, and the report says what was measured, nothing more.
 
 :class:`ScriptedPilot` sees only what an agent sees: the pose vector ``[d_t, yaw error, pitch to goal,
 z]`` and the newest depth image. It turns towards the goal, climbs or dives towards the goal's height,
@@ -163,13 +163,14 @@ class PilotPolicy:
 WORLD = "empty"
 """The demo's training and test world: the arena alone, where a few thousand steps can show something."""
 PRESET = "cpu"
-DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 16_000, 20
-"""16 000 steps: with them the ``cpu`` preset's ``cuprl`` reached the goal in every scenario episode of
-50 for seeds 0, 1 and 2 on ``empty``; with 12 000 (the demo's until session 5 of 2026-12-17) seed 0 timed
-out in every air-water one after a change of the simulator's float rounding (docs/results.md)."""
-DEMO_SETS = ("schedule.eval_every_steps=4000", "schedule.checkpoint_every_steps=4000")
-"""Four evaluations in 16 000 steps, so that ``best.pt`` has a choice (the cpu preset evaluates every
-8000)."""
+DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 32_000, 20
+"""32 000 steps (2000 updates at the ``cpu`` preset's one per 16 env steps): with them the preset's
+``cuprl`` reached both goals in the training evaluations of seeds 0, 1 and 2 on ``empty`` (docs/results.md,
+"One update per 16 env steps"). Until session 15 of 2026-12-23 the demo ran 16 000 steps at one update
+per 4 (4000 updates), which took ~1.6x as long."""
+DEMO_SETS = ("schedule.eval_every_steps=8000", "schedule.checkpoint_every_steps=8000")
+"""Four evaluations in 32 000 steps, so that ``best.pt`` has a choice (the preset's own cadence, set
+here so that the demo keeps it if the preset's changes)."""
 OWNED, MANIFEST = ("run", "baseline", "report"), "demo.json"
 """The entries of ``--out`` the demo writes; a rerun replaces those its ``demo.json`` lists."""
 RATES = ("episodes", "success_pct", "collision_pct", "timeout_pct", "final_distance_m")

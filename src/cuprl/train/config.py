@@ -460,7 +460,13 @@ PRESETS["cpu"] = {
     "replay": {"capacity": 50_000, "n_step": 3},
     "schedule": {
         "num_envs": 16,
-        "update_ratio": 0.25,
+        # One update per 16 env steps, the env step in a second thread beside the update (session 15 of
+        # 2026-12-23): 3.3x the env steps per second of one per 4 without the overlap (cuprl bench
+        # train: 336 against 103), with the same 8000 updates in twice the env steps the distilled
+        # students learned pool4 as well, and plain cuprl empty in 32 000 steps (docs/results.md,
+        # "One update per 16 env steps"). Until then 0.25, no overlap.
+        "update_ratio": 0.0625,
+        "overlap_env_step": True,
         "random_steps": 1600,
         "update_after_steps": 1600,
         # An evaluation (8 + 2 x 4 episodes of up to 400 steps) costs as much as ~4000 training steps on
@@ -483,9 +489,10 @@ STATE_PRESETS: dict[str, dict[str, Any]] = {
         # per-op overhead, docs/benchmarks.md): 4x fewer, 4x larger updates, the same samples per env
         # step, run ~1.6x the env steps per second and reached pool4's goals in as many wall-clock
         # minutes (~2; 3 seeds each, docs/results.md), needing more env steps. The image agents'
-        # convolutions cost per sample, and their students learned less so: they keep 64 and 0.25.
+        # convolutions cost per sample, and their students learned less so: they keep 64. The state
+        # agent's recipes were measured without the overlap, so it stays off here.
         "agent": {"batch_size": 256},
-        "schedule": {"update_ratio": 0.0625},
+        "schedule": {"update_ratio": 0.0625, "overlap_env_step": False},
     },
 }
 """What a preset sets differently for the state agent (``sac``), over :data:`PRESETS` (before ``--set``)."""
