@@ -19,7 +19,10 @@
 #         (issue 15); teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity
 #         distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k
 #         teacher_layouts_spl100 teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers
-#         teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay (issue 12); report
+#         teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay
+#         teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel_rays5
+#         teacher_layouts_avg3k_replay400k_vel_boxes distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o
+#         (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -42,7 +45,9 @@ ALL+=" distill_margin_curriculum_pool4 teacher_layouts_margin_b distill_margin_b
 ALL+=" distill_margin_b_shift_curriculum_pool4 distill_margin_b_shift_r8_pool4"
 ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts_beams40 teacher_layouts_proximity"
 ALL+=" distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k teacher_layouts_spl100"
-ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay report"
+ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay"
+ALL+=" teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel_rays5 teacher_layouts_avg3k_replay400k_vel_boxes"
+ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -64,12 +69,17 @@ EVERY_4K=(--set schedule.eval_every_steps=4000 --set schedule.checkpoint_every_s
 # DrQ's random shift of every training view by up to 2 pixels (issue 15), beside the contrastive loss.
 SHIFT=(--set agent.augment=shift --set agent.shift_px=2)
 
+# The cpu preset's image-agent schedule until session 15 of 2026-12-23 (1 update per 4 env steps, the env
+# step not overlapped): every image group ran with it and keeps it (a group's own --set comes after).
+IMAGE_R4=(--set schedule.update_ratio=0.25 --set schedule.overlap_env_step=false)
+
 train() {  # algo world name seed steps [--set ...]
-    local algo=$1 world=$2 name=$3 seed=$4 steps=$5
+    local algo=$1 world=$2 name=$3 seed=$4 steps=$5 pinned=()
     shift 5
     [ -f "$OUT/$name/seed$seed/checkpoint.pt" ] && return 0
+    [ "$algo" != sac ] && pinned=("${IMAGE_R4[@]}")
     "$CUPRL" train --algo "$algo" --world "$world" --preset cpu --steps "$steps" --seed "$seed" \
-        --device cpu --threads 1 --no-progress --out "$OUT/$name/seed$seed" "$@"
+        --device cpu --threads 1 --no-progress --out "$OUT/$name/seed$seed" "${pinned[@]}" "$@"
 }
 
 evaluate_scenarios() {  # run_dir world dir checkpoint [evaluate args...]: both scenarios, 200 episodes each,
@@ -413,7 +423,8 @@ margin_students() {  # name [--set ...]: RGB students on pool4 of a margin layou
     shift
     teacher=$(teacher_dir "${TEACHER_GROUP:-teacher_layouts_margin}/seed${TEACHER_SEED:-0}")
     for seed in $SEEDS; do
-        train cuprl pool4 "$name" "$seed" 64000 --teacher "$teacher" --set env.task.training_margin_m=0.1 "$@"
+        train cuprl pool4 "$name" "$seed" "${MARGIN_STEPS:-64000}" --teacher "$teacher" \
+            --set env.task.training_margin_m=0.1 "$@"
         evaluate "$OUT/$name/seed$seed" pool4
         evaluate "$OUT/$name/seed$seed" pool4-test
     done
@@ -461,6 +472,12 @@ distill_margin_b_shift_curriculum_pool4() {
 distill_margin_b_shift_r8_pool4() {
     TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_shift_r8_pool4 "${SHIFT[@]}" \
         --set schedule.update_ratio=0.125
+}
+# 1 update per 16 env steps with the env step overlapped (the speed issue 12 §1 asks of cuprl): twice the
+# env steps of the r8 students (128 000) for the same 8 000 updates
+distill_margin_b_shift_r16o_pool4() {
+    MARGIN_STEPS=128000 TEACHER_GROUP=teacher_layouts_margin_b margin_students distill_margin_b_shift_r16o_pool4 \
+        "${SHIFT[@]}" --set schedule.update_ratio=0.0625 --set schedule.overlap_env_step=true
 }
 
 priv_runs() {  # name [--set ...]: cuprl-priv on pool4 without a teacher, the students' budget (64 000 steps),
@@ -555,6 +572,23 @@ teacher_layouts_avg3k_replay400k_vel() {
 teacher_layouts_avg3k_replay400k_vel_rays5() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel_rays5 12 both "${REPLAY400K[@]}" --set env.task.pose=paper_vel \
         --set env.range_sensor.rays_per_beam=5
+}
+# the velocity-pose teachers on layouts with twice the boxes (60 % of the obstacles instead of 30 %): every
+# failure of theirs and of the sector-scan ones ended at pool4-test's square column or beside its gaps
+teacher_layouts_avg3k_replay400k_vel_boxes() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes 12 both "${REPLAY400K[@]}" --set env.task.pose=paper_vel \
+        --set env.layouts.box_fraction=0.6
+}
+
+cuprl_empty_r16o() {  # plain cuprl on empty with 1 update per 16 env steps and the env step overlapped (the
+    # cpu preset's image schedule since session 15): 64 000 steps, an evaluation every 16 000, three seeds
+    local seed
+    for seed in $SEEDS; do
+        train cuprl empty cuprl_empty_r16o "$seed" 64000 --set schedule.update_ratio=0.0625 \
+            --set schedule.overlap_env_step=true --set schedule.eval_every_steps=16000 \
+            --set schedule.checkpoint_every_steps=16000
+        evaluate "$OUT/cuprl_empty_r16o/seed$seed" empty
+    done
 }
 
 cuprl_maze() {  # plain cuprl on maze with distill_maze's budget (64 000 steps), for issue 15 §2's comparison
