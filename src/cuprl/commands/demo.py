@@ -13,7 +13,7 @@ from cuprl.demo import DEFAULT_EPISODES, DEFAULT_OUT, DEFAULT_STEPS, MANIFEST, P
 
 HELP = "train a small CUPRL agent, test it beside a scripted pilot, write a report with GIFs"
 DESCRIPTION = (
-    f"The demo (about 5-10 minutes on a 2-core CPU): train cuprl with the {PRESET} preset on {WORLD} for "
+    f"The demo (about 2-5 minutes on a 2-core CPU): train cuprl with the {PRESET} preset on {WORLD} for "
     "--steps (a multiple of its 16 envs), "
     "evaluate it in both scenarios (--episodes each; a GIF of one episode per scenario, the camera beside "
     "a top view), evaluate the hand-written ScriptedPilot on the same episodes, and write "
