@@ -33,12 +33,13 @@ def cpu_cuprl_run(tmp_path_factory):
     """A run directory: ``cuprl``, ``cpu`` preset, ``empty``, 32 000 steps (the demo's), seed 0, one torch
     thread, evaluations (with the scenarios) every 8000 steps as the demo does (about 2-5 min on 2
     cores). Trained once per session for the learning test and the ROS closed loop."""
+    from cuprl.demo import DEMO_SETS
     from cuprl.train import make_config, train
 
     run = tmp_path_factory.mktemp("cpu_cuprl") / "run"
     cfg = make_config(
         "cpu",
-        ["schedule.eval_every_steps=8000", "schedule.checkpoint_every_steps=8000"],  # the demo's
+        list(DEMO_SETS),
         algo="cuprl",
         world="empty",
         steps=CPU_CUPRL_STEPS,

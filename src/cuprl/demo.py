@@ -170,7 +170,7 @@ DEFAULT_OUT, DEFAULT_STEPS, DEFAULT_EPISODES = "out/demo", 32_000, 20
 per 4 (4000 updates), which took ~1.6x as long."""
 DEMO_SETS = ("schedule.eval_every_steps=8000", "schedule.checkpoint_every_steps=8000")
 """Four evaluations in 32 000 steps, so that ``best.pt`` has a choice (the preset's own cadence, set
-here so that the demo keeps it if the preset's changes)."""
+here so that the demo keeps it if the preset's cadence changes; ``tests/conftest.py`` trains with it)."""
 OWNED, MANIFEST = ("run", "baseline", "report"), "demo.json"
 """The entries of ``--out`` the demo writes; a rerun replaces those its ``demo.json`` lists."""
 RATES = ("episodes", "success_pct", "collision_pct", "timeout_pct", "final_distance_m")

@@ -462,9 +462,9 @@ PRESETS["cpu"] = {
         "num_envs": 16,
         # One update per 16 env steps, the env step in a second thread beside the update (session 15 of
         # 2026-12-23): 3.3x the env steps per second of one per 4 without the overlap (cuprl bench
-        # train: 336 against 103), with the same 8000 updates in twice the env steps the distilled
-        # students learned pool4 as well, and plain cuprl empty in 32 000 steps (docs/results.md,
-        # "One update per 16 env steps"). Until then 0.25, no overlap.
+        # train: 336 against 103). With the same 8000 updates in twice the env steps the distilled
+        # students learned pool4 as well, and plain cuprl learned empty in 32 000 steps
+        # (docs/results.md, "One update per 16 env steps"). Until then 0.25, no overlap.
         "update_ratio": 0.0625,
         "overlap_env_step": True,
         "random_steps": 1600,
