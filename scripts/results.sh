@@ -22,6 +22,7 @@
 #         teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay
 #         teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel_rays5
 #         teacher_layouts_avg3k_replay400k_vel_boxes distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o
+#         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
 #         (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
@@ -47,7 +48,8 @@ ALL+=" priv_pool4_64k priv_shift_pool4_64k teacher_layouts_rays5 teacher_layouts
 ALL+=" distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg3k teacher_layouts_spl100"
 ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay"
 ALL+=" teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel_rays5 teacher_layouts_avg3k_replay400k_vel_boxes"
-ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o report"
+ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -578,6 +580,19 @@ teacher_layouts_avg3k_replay400k_vel_rays5() {
 teacher_layouts_avg3k_replay400k_vel_boxes() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes 12 both "${REPLAY400K[@]}" --set env.task.pose=paper_vel \
         --set env.layouts.box_fraction=0.6
+}
+
+# the same with four boxes in five obstacles instead of three in five
+teacher_layouts_avg3k_replay400k_vel_boxes08() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes08 12 both "${REPLAY400K[@]}" \
+        --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.8
+}
+
+# vel_boxes, each navigating step paying 0.003 (env.task.step_penalty) against the stalls in front of the
+# column and the pillars that were 443 of its 453 failed pool4-test episodes (session 15)
+teacher_layouts_avg3k_replay400k_vel_boxes_step() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_step 12 both "${REPLAY400K[@]}" \
+        --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.task.step_penalty=0.003
 }
 
 cuprl_empty_r16o() {  # plain cuprl on empty with 1 update per 16 env steps and the env step overlapped (the

@@ -97,9 +97,20 @@ def test_proximity_penalty_is_linear_from_its_start_to_the_collision_radius():
         task.reward(cfg, prev, dist, arrived, crashed, t([1.0] * n))
 
 
+def test_step_penalty_is_paid_by_navigating_steps_only():
+    cfg = dataclasses.replace(PAPER, step_penalty=0.003)
+    prev, dist = t([2.0, 2.0, 2.0, 2.0]), t([1.9, 2.0, 0.3, 1.9])
+    arrived, crashed = b([False, False, True, False]), b([False, False, False, True])
+    r = task.reward(cfg, prev, dist, arrived, crashed, t([1.0] * 4))
+    # a step forward, a hover (eq. 3 pays 0 there), arrival and collision exact
+    torch.testing.assert_close(r, t([0.1 * 0.1 - 0.003, -0.003, 1.0, -1.0]), rtol=0, atol=1e-7)
+
+
 @pytest.mark.parametrize(
     "changes, match",
     [
+        ({"step_penalty": -0.001}, "step_penalty"),
+        ({"step_penalty": float("nan")}, "step_penalty"),
         ({"proximity_penalty": -0.1}, "proximity_penalty"),
         ({"proximity_penalty": True}, "proximity_penalty"),
         ({"proximity_m": float("inf")}, "proximity_m"),

@@ -71,6 +71,9 @@ class TaskConfig:
             ``training_margin_m`` it makes no gap impassable: it pays for flying down a gap's middle.
         proximity_m: m, where the proximity penalty starts; must exceed ``collision_radius_m`` when the
             penalty is on (ours: 1.0).
+        step_penalty: >= 0; each navigating step costs this much, so that a policy pays for hovering in
+            front of an obstacle as it does not under eq. 3, whose progress term is 0 there (ours, issue
+            12; paper: 0).
     """
 
     scenario: str | None = None
@@ -95,6 +98,7 @@ class TaskConfig:
     training_margin_m: float = 0.0
     proximity_penalty: float = 0.0
     proximity_m: float = 1.0
+    step_penalty: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("air_z_m", "water_z_m", "transition_start_z_m"):
@@ -133,7 +137,7 @@ class TaskConfig:
         if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < math.inf:
             raise ConfigError(f"task.training_margin_m={margin!r} must be a finite number of m >= 0")
         object.__setattr__(self, "training_margin_m", float(margin))
-        for name in ("proximity_penalty", "proximity_m"):
+        for name in ("proximity_penalty", "proximity_m", "step_penalty"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
                 raise ConfigError(f"task.{name}={value!r} must be a finite number >= 0")
@@ -253,6 +257,8 @@ def reward(
     With ``cfg.proximity_penalty`` p > 0, a navigating step at ``clearance`` c from the nearest obstacle or
     wall also pays p * clamp((proximity_m - c) / (proximity_m - collision_radius_m), 0, 1).
 
+    With ``cfg.step_penalty`` s > 0, every navigating step also pays s.
+
     Args: all (N,); z and clearance in m (clearance needed only with the proximity penalty). Returns (N,)
     float32.
     """
@@ -273,6 +279,8 @@ def reward(
             raise ValueError("reward: the proximity penalty needs the clearance")
         near = ((cfg.proximity_m - clearance) / (cfg.proximity_m - cfg.collision_radius_m)).clamp(0.0, 1.0)
         r = r - torch.where(~arrived & ~crashed, cfg.proximity_penalty * near, 0.0)
+    if cfg.step_penalty > 0:
+        r = r - torch.where(~arrived & ~crashed, cfg.step_penalty, 0.0)
     return r
 
 
