@@ -3,7 +3,7 @@
 # scenarios of its training world and of the test world (200 episodes each), then `cuprl report`.
 # Each training command runs on one torch thread; on the project's 2-core CPU two run side by side.
 # Usage: bash scripts/results.sh [OUT [GROUP...]]   (default out/results, every group; takes hours)
-# Groups: sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_pool4_160k cuprl_empty image_empty
+# Groups: sac_pool4 sac_pool4_b256 sac_pool4_process sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_pool4_160k cuprl_empty image_empty
 #         image_pool4
 #         (issue 12);
 #         teacher teacher_wide distill_pool4 distill_wide_pool4 distill_wide_b256
@@ -34,7 +34,7 @@ cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 OUT=${1:-out/results}
 shift || true
-ALL="sac_pool4 sac_pool4_b256 sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_pool4_160k cuprl_empty image_empty"
+ALL="sac_pool4 sac_pool4_b256 sac_pool4_process sac_pool4_b64 cuprl_pool4 cuprl_pool4_96k cuprl_pool4_160k cuprl_empty image_empty"
 ALL+=" image_pool4 teacher"
 ALL+=" teacher_wide distill_pool4"
 ALL+=" distill_wide_pool4 distill_wide_b256 priv_pool4 priv_distill_ft_pool4 priv_ft_wide_pool4 ablations_wide looks"
@@ -120,6 +120,15 @@ sac_pool4_k32() {  # sac_pool4_b256 with 32 envs instead of 16 (the same 1 updat
     for seed in $SEEDS; do
         train sac pool4 sac_pool4_k32 "$seed" 160000 "${EVERY[@]}" --set schedule.num_envs=32
         evaluate "$OUT/sac_pool4_k32/seed$seed" pool4
+    done
+}
+
+sac_pool4_process() {  # sac_pool4_b256 (the cpu preset's state agent) with the env step overlapped in a
+    # second process (schedule.overlap_env_step, schedule.env_process; session 16): does it learn as well?
+    for seed in $SEEDS; do
+        train sac pool4 sac_pool4_process "$seed" 160000 "${EVERY[@]}" --set schedule.overlap_env_step=true \
+            --set schedule.env_process=true
+        evaluate "$OUT/sac_pool4_process/seed$seed" pool4
     done
 }
 

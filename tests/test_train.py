@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import threading
 
 import pytest
@@ -153,29 +154,39 @@ def test_evaluations_leave_the_training_as_it_was(tmp_path):
 
 
 def test_the_overlapped_env_step_is_seeded_and_stores_after_the_updates(tmp_path, monkeypatch):
-    """``schedule.overlap_env_step``: the envs step in a second thread; the run equals one that steps
-    them in the loop's own thread in the same order (updates, then store), and differs from the paper's
-    order (store, then update), whose updates sample the newest transitions."""
+    """``schedule.overlap_env_step``: the envs step in a second thread (or, with ``schedule.env_process``,
+    a second process); the run equals one that steps them in the loop's own thread in the same order
+    (updates, then store), and differs from the paper's order (store, then update), whose updates sample
+    the newest transitions."""
     from concurrent.futures import Future
 
-    from cuprl.train import loop
+    from cuprl.train import env_worker, loop
 
-    threads = []
+    threads, processes = [], []
+    real_executor, real_process = env_worker.ThreadPoolExecutor, env_worker.EnvProcess
 
-    class Recording(loop.ThreadPoolExecutor):
+    class Recording(real_executor):
         def submit(self, fn, /, *args, **kwargs):
             return super().submit(lambda: (threads.append(threading.current_thread().name), fn(*args))[1])
 
-    class Inline(loop.ThreadPoolExecutor):  # the same order, no thread
+    class Inline(real_executor):  # the same order, no thread
         def submit(self, fn, /, *args, **kwargs):
             future = Future()
             future.set_result(fn(*args, **kwargs))
             return future
 
+    class Counted(real_process):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            processes.append(self._process.pid)
+
+    monkeypatch.setattr(loop, "EnvProcess", Counted)
     runs = {}
-    for name, executor in (("thread", Recording), ("inline", Inline), ("paper", None)):
-        monkeypatch.setattr(loop, "ThreadPoolExecutor", executor or loop.ThreadPoolExecutor)
-        sets = [*TINY, f"schedule.overlap_env_step={str(executor is not None).lower()}"]
+    cases = (("thread", Recording, "overlap"), ("inline", Inline, "overlap"), ("process", None, "process"))
+    for name, executor, mode in (*cases, ("paper", None, "paper")):
+        monkeypatch.setattr(env_worker, "ThreadPoolExecutor", executor or real_executor)
+        sets = [*TINY, f"schedule.overlap_env_step={str(mode != 'paper').lower()}"]
+        sets.append(f"schedule.env_process={str(mode == 'process').lower()}")
         cfg = make_config("tiny", sets, algo="cuprl", world="empty", steps=60, seed=0, device="cpu")
         train(cfg, tmp_path / name, progress=False)
         runs[name] = [
@@ -183,7 +194,8 @@ def test_the_overlapped_env_step_is_seeded_and_stores_after_the_updates(tmp_path
             for r in _rows(tmp_path / name)
         ]
     assert threads and all(name.startswith("cuprl-env") for name in threads)
-    assert runs["thread"] == runs["inline"]
+    assert len(processes) == 1 and processes[0] != os.getpid()
+    assert runs["thread"] == runs["inline"] == runs["process"]
     assert any(r["train/critic_loss"] for r in runs["thread"])
     assert runs["thread"] != runs["paper"]
 

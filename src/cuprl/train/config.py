@@ -102,6 +102,11 @@ class Schedule:
             updates of a vector step then sample the replay before that step's K transitions are
             stored, which they see from the next vector step on. False: the paper's order (act, step,
             store, update). The results stay seeded and deterministic either way.
+        env_process: with ``overlap_env_step``, step the training envs in a second process instead of a
+            thread *(ours, issue 12 §1)*: the two no longer take turns on Python's interpreter lock, so
+            the update and the replay sample run as fast as without the envs beside them. The same
+            envs step in the same order, so the run is the same as with the thread. CPU runs only: on
+            CUDA the envs step in the thread (the GPU already runs them beside the host).
         save_replay: with each checkpoint, also save the replay (frames, priorities, cursor) as
             ``replay.pt`` when the disk has room for it, so that ``--resume`` continues the same
             experiment (issue 12 §7); else a resume refills the replay with random actions, and
@@ -128,12 +133,13 @@ class Schedule:
     log_every_steps: int = 250
     checkpoint_every_steps: int = 10_000
     overlap_env_step: bool = False
+    env_process: bool = False
     save_replay: bool = True
     lr_decay_from: float = 1.0
     lr_final_scale: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("overlap_env_step", "save_replay"):
+        for name in ("overlap_env_step", "env_process", "save_replay"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"schedule.{name}={getattr(self, name)!r} must be true or false")
         positive = ("steps", "num_envs", "eval_every_steps", "eval_episodes", "log_every_steps")
@@ -161,6 +167,11 @@ class Schedule:
             if bad or not (0 < value <= 1 if low_open else 0 <= value <= 1):
                 interval = "(0, 1]" if low_open else "[0, 1]"
                 raise ConfigError(f"schedule.{name}={value!r} must be a number in {interval}")
+        if self.env_process and not self.overlap_env_step:
+            raise ConfigError(
+                "schedule.env_process=true steps the envs in a second process beside the updates, which "
+                "needs schedule.overlap_env_step=true; set it, or env_process=false"
+            )
         ratio = self.update_ratio
         if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not 0 < ratio < math.inf:
             raise ConfigError(f"schedule.update_ratio={ratio!r} must be a finite number > 0 (paper: 1)")

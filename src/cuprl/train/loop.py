@@ -26,8 +26,9 @@ so far the agent is also saved as ``best.pt``; ``schedule.select_by`` says what 
 world's scenarios (``scenarios``: mean scenario success when logged, else ``eval/success``; ties broken
 by ``eval/return``), the validation layouts (``validation``) or the mean of both (``both``).
 
-Overlap: with ``schedule.overlap_env_step`` the envs step in a second thread while the agent makes the
-vector step's updates, which then sample the replay before that step's transitions are stored.
+Overlap: with ``schedule.overlap_env_step`` the envs step in a second thread (with ``schedule.env_process``
+on a CPU run, a second process) while the agent makes the vector step's updates, which then sample the
+replay before that step's transitions are stored (:mod:`cuprl.train.env_worker`).
 
 Distillation: with a ``teacher`` (``cfg.teacher.run``), the teacher's mixture acts while it teaches and
 every update is given its labels (:mod:`cuprl.train.teacher`); the random-action warm-up is skipped.
@@ -53,7 +54,6 @@ import os
 import random
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +66,7 @@ from cuprl.errors import CuprlError
 from cuprl.evaluate.episodes import run_episodes
 from cuprl.sim.world import SCENARIOS
 from cuprl.train.config import RunConfig, config_dict
+from cuprl.train.env_worker import EnvProcess, ThreadedEnv, make_vector_env
 from cuprl.train.logs import CsvLog, Progress, tensorboard_writer
 from cuprl.train.rundir import (
     BEST_FILE,
@@ -150,8 +151,6 @@ class _Run:
         timer: PhaseTimer | None = None,
         changed: dict[str, Any] | None = None,
     ):
-        import gymnasium
-
         from cuprl.agents import Agent
         from cuprl.envs.huauv_nav import resolve_device
         from cuprl.replay import ReplayBuffer
@@ -166,17 +165,18 @@ class _Run:
         world = run_world(cfg, out)
 
         def make_env(n: int, evaluation: bool, **shortcuts: Any):
-            return gymnasium.make_vec(
-                "cuprl/HUAUVNav-v0",
-                num_envs=n,
-                vectorization_mode="vector_entry_point",
-                device=self.device,
-                **cfg.env_kwargs(evaluation),
-                world=world,  # a world file: the run directory's copy (rundir.RUN_WORLD)
-                **shortcuts,
+            # world: the run directory's copy of the world file (rundir.RUN_WORLD)
+            return make_vector_env(
+                n, self.device, {**cfg.env_kwargs(evaluation), "world": world, **shortcuts}
             )
 
-        self.env, self.eval_env = make_env(k, False), make_env(s.eval_episodes, True)
+        if s.overlap_env_step and s.env_process and self.device.type == "cpu":
+            self.env = EnvProcess(k, {**cfg.env_kwargs(False), "world": world})
+        elif s.overlap_env_step:
+            self.env = ThreadedEnv(make_env(k, False))
+        else:
+            self.env = make_env(k, False)
+        self.eval_env = make_env(s.eval_episodes, True)
         n = s.scenario_episodes
         self.scenario_envs = {name: make_env(n, True, scenario=name) for name in SCENARIOS} if n else {}
         self.validation, self.validation_envs = [], {}
@@ -196,7 +196,6 @@ class _Run:
         self.action_gen.manual_seed(cfg.seed + 2)
         self.step, self.updates, self.csv_rows, self.elapsed_s = 0, 0, 0, 0.0
         self.update_credit = 0.0
-        self.worker: Executor | None = None  # overlap_env_step's env thread (_env_worker)
         self.best_score: tuple[float, float] | None = None  # best.pt's rank (_score), None before any
         self.env_seed = cfg.seed
         if state is None:
@@ -225,11 +224,11 @@ class _Run:
             with t("act"):
                 action = self._act(obs)
             if s.overlap_env_step:  # the envs step while the agent updates; their transitions after
-                pending = self._env_worker().submit(self.env.step_tensor, action)
+                self.env.step_async(action)
                 self.step += k
                 self._update(self._updates_due())
                 with t("env_step"):  # what of the env step the updates did not hide
-                    obs, reward, terminated, truncated, _ = pending.result()
+                    obs, reward, terminated, truncated, _ = self.env.step_wait()
             else:
                 with t("env_step"):
                     obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
@@ -252,12 +251,6 @@ class _Run:
                     self._maybe_keep_best()
                 if self.bar is not None:
                     self.bar.update(self.step, self.last)
-
-    def _env_worker(self) -> Executor:
-        """The thread that steps the training envs with ``schedule.overlap_env_step`` (made at first use)."""
-        if self.worker is None:
-            self.worker = ThreadPoolExecutor(1, "cuprl-env")
-        return self.worker
 
     def _start(self):
         """Reset the training env and store the reset. On resume, restore the saved replay, or refill it
@@ -497,8 +490,6 @@ class _Run:
         }
 
     def close(self) -> None:
-        if self.worker is not None:
-            self.worker.shutdown()
         if self.bar is not None:
             self.bar.close()
         self.csv.close()
