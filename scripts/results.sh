@@ -124,10 +124,9 @@ sac_pool4_k32() {  # sac_pool4_b256 with 32 envs instead of 16 (the same 1 updat
 }
 
 sac_pool4_process() {  # sac_pool4_b256 (the cpu preset's state agent) with the env step overlapped in a
-    # second process (schedule.overlap_env_step, schedule.env_process; session 16): does it learn as well?
+    # second process (schedule.overlap_env_step=process; session 16): does it learn as well?
     for seed in $SEEDS; do
-        train sac pool4 sac_pool4_process "$seed" 160000 "${EVERY[@]}" --set schedule.overlap_env_step=true \
-            --set schedule.env_process=true
+        train sac pool4 sac_pool4_process "$seed" 160000 "${EVERY[@]}" --set schedule.overlap_env_step=process
         evaluate "$OUT/sac_pool4_process/seed$seed" pool4
     done
 }

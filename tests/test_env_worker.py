@@ -1,5 +1,5 @@
-"""The training envs in a second process (``schedule.env_process``): the same envs as in this one, and
-clear errors when the process fails or dies."""
+"""The training envs in a second process (``schedule.overlap_env_step="process"``): the same envs as in
+this one, and clear errors when the process fails or dies."""
 
 from __future__ import annotations
 
@@ -64,8 +64,12 @@ def test_a_dead_env_process_is_reported_with_its_exit_code():
     env.close()
 
 
-def test_env_process_needs_the_overlap():
-    with pytest.raises(ConfigError, match="overlap_env_step"):
-        Schedule(env_process=True)
-    with pytest.raises(ConfigError, match="env_process"):
-        Schedule(overlap_env_step=True, env_process="yes")
+def test_overlap_modes():
+    assert Schedule(overlap_env_step=True).overlap_env_step == "thread"  # true: the thread, as before
+    assert Schedule(overlap_env_step="process").overlap_env_step == "process"
+    assert Schedule().overlap_env_step is False
+    for bad in ("yes", 1, None):
+        with pytest.raises(ConfigError, match="overlap_env_step.*'thread', 'process'"):
+            Schedule(overlap_env_step=bad)
+    cfg = make_config("cpu", ["schedule.overlap_env_step=process"], algo="sac")
+    assert cfg.schedule.overlap_env_step == "process"

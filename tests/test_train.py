@@ -154,8 +154,8 @@ def test_evaluations_leave_the_training_as_it_was(tmp_path):
 
 
 def test_the_overlapped_env_step_is_seeded_and_stores_after_the_updates(tmp_path, monkeypatch):
-    """``schedule.overlap_env_step``: the envs step in a second thread (or, with ``schedule.env_process``,
-    a second process); the run equals one that steps them in the loop's own thread in the same order
+    """``schedule.overlap_env_step``: the envs step in a second thread (``"process"``: a second
+    process); the run equals one that steps them in the loop's own thread in the same order
     (updates, then store), and differs from the paper's order (store, then update), whose updates sample
     the newest transitions."""
     from concurrent.futures import Future
@@ -185,8 +185,8 @@ def test_the_overlapped_env_step_is_seeded_and_stores_after_the_updates(tmp_path
     cases = (("thread", Recording, "overlap"), ("inline", Inline, "overlap"), ("process", None, "process"))
     for name, executor, mode in (*cases, ("paper", None, "paper")):
         monkeypatch.setattr(env_worker, "ThreadPoolExecutor", executor or real_executor)
-        sets = [*TINY, f"schedule.overlap_env_step={str(mode != 'paper').lower()}"]
-        sets.append(f"schedule.env_process={str(mode == 'process').lower()}")
+        overlap = {"overlap": "true", "process": "process", "paper": "false"}[mode]
+        sets = [*TINY, f"schedule.overlap_env_step={overlap}"]
         cfg = make_config("tiny", sets, algo="cuprl", world="empty", steps=60, seed=0, device="cpu")
         train(cfg, tmp_path / name, progress=False)
         runs[name] = [

@@ -64,6 +64,8 @@ DERIVED: dict[str, str] = {
 
 SELECT_BY = ("scenarios", "validation", "both")
 """What can rank evaluations for ``best.pt`` (:attr:`Schedule.select_by`)."""
+OVERLAP_MODES = ("thread", "process")
+"""Where ``schedule.overlap_env_step`` steps the training envs beside the updates."""
 
 
 @dataclass(frozen=True)
@@ -97,16 +99,15 @@ class Schedule:
         log_every_steps: env steps between CSV / TensorBoard rows *(ours: 250)*.
         checkpoint_every_steps: env steps between checkpoints *(ours: 10 000)*; one is also written at
             the end, and ``best.pt`` whenever an evaluation beats the best one so far.
-        overlap_env_step: step the training envs in a second thread while the agent updates *(ours,
-            issue 12 §1: on a CPU the update runs on one core and the env step waited beside it)*; the
-            updates of a vector step then sample the replay before that step's K transitions are
-            stored, which they see from the next vector step on. False: the paper's order (act, step,
-            store, update). The results stay seeded and deterministic either way.
-        env_process: with ``overlap_env_step``, step the training envs in a second process instead of a
-            thread *(ours, issue 12 §1)*: the two no longer take turns on Python's interpreter lock, so
-            the update and the replay sample run as fast as without the envs beside them. The same
-            envs step in the same order, so the run is the same as with the thread. CPU runs only: on
-            CUDA the envs step in the thread (the GPU already runs them beside the host).
+        overlap_env_step: step the training envs beside the agent's updates *(ours, issue 12 §1: on a
+            CPU the update runs on one core and the env step waited beside it)*: ``"thread"`` (or
+            true) in a second thread, ``"process"`` in a second process (CPU runs;
+            :mod:`cuprl.train.env_worker`), where the envs and the update no longer take turns on
+            Python's interpreter lock, so both run as fast as alone; on CUDA ``"process"`` steps them
+            in the thread. The updates of a vector step then sample the replay before that step's K
+            transitions are stored, which they see from the next vector step on; thread and process
+            give the same run. False: the paper's order (act, step, store, update). The results stay
+            seeded and deterministic either way.
         save_replay: with each checkpoint, also save the replay (frames, priorities, cursor) as
             ``replay.pt`` when the disk has room for it, so that ``--resume`` continues the same
             experiment (issue 12 §7); else a resume refills the replay with random actions, and
@@ -132,16 +133,21 @@ class Schedule:
     select_by: str = "scenarios"
     log_every_steps: int = 250
     checkpoint_every_steps: int = 10_000
-    overlap_env_step: bool = False
-    env_process: bool = False
+    overlap_env_step: bool | str = False
     save_replay: bool = True
     lr_decay_from: float = 1.0
     lr_final_scale: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("overlap_env_step", "env_process", "save_replay"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"schedule.{name}={getattr(self, name)!r} must be true or false")
+        if not isinstance(self.save_replay, bool):
+            raise ConfigError(f"schedule.save_replay={self.save_replay!r} must be true or false")
+        overlap = "thread" if self.overlap_env_step is True else self.overlap_env_step
+        if overlap is not False and overlap not in OVERLAP_MODES:
+            raise ConfigError(
+                f"schedule.overlap_env_step={self.overlap_env_step!r} must be false, true (= 'thread'), "
+                f"or one of {', '.join(repr(m) for m in OVERLAP_MODES)}"
+            )
+        object.__setattr__(self, "overlap_env_step", overlap)
         positive = ("steps", "num_envs", "eval_every_steps", "eval_episodes", "log_every_steps")
         positive += ("checkpoint_every_steps",)
         counts = ("random_steps", "update_after_steps", "scenario_episodes", "validation_layouts")
@@ -167,11 +173,6 @@ class Schedule:
             if bad or not (0 < value <= 1 if low_open else 0 <= value <= 1):
                 interval = "(0, 1]" if low_open else "[0, 1]"
                 raise ConfigError(f"schedule.{name}={value!r} must be a number in {interval}")
-        if self.env_process and not self.overlap_env_step:
-            raise ConfigError(
-                "schedule.env_process=true steps the envs in a second process beside the updates, which "
-                "needs schedule.overlap_env_step=true; set it, or env_process=false"
-            )
         ratio = self.update_ratio
         if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not 0 < ratio < math.inf:
             raise ConfigError(f"schedule.update_ratio={ratio!r} must be a finite number > 0 (paper: 1)")

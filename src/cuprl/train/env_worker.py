@@ -5,11 +5,12 @@ Two workers with one interface, :meth:`step_async` then :meth:`step_wait`:
 - :class:`ThreadedEnv`: the envs step in a second thread of this process. On a CPU the env step and
   the update are Python-bound, so the two threads take turns on the interpreter lock: each runs slower
   beside the other (docs/benchmarks.md, sessions 9 and 15).
-- :class:`EnvProcess` (``schedule.env_process``): the envs live in a second Python process, which
-  steps them on its own core without sharing the lock. Actions go out and observations come back as
-  NumPy arrays through a pipe (a few hundred kB per vector step at the ``cpu`` preset's 16 envs of
-  32 x 32 px). The process builds the env from the same ``gymnasium.make_vec`` arguments and seeds, so
-  a run steps the same envs in the same order as with the thread: the results are the same.
+- :class:`EnvProcess` (``schedule.overlap_env_step="process"``): the envs live in a second Python
+  process, which steps them on its own core without sharing the lock. Actions go out and observations
+  come back as NumPy arrays through a socket (a few hundred kB per vector step at the ``cpu`` preset's
+  16 envs of 32 x 32 px). The process builds the env from the same ``gymnasium.make_vec`` arguments
+  and seeds, so a run steps the same envs in the same order as with the thread: the results are the
+  same.
 
 Errors in the process come back as :class:`EnvProcessError` with the process's traceback; a process
 that dies is reported with its exit code.
@@ -170,7 +171,7 @@ class EnvProcess:
             code = None
         return EnvProcessError(
             f"the training env process exited (exit code {code}); its error, if it printed one, is "
-            "above. With schedule.env_process=false the envs step in a thread instead."
+            "above. With schedule.overlap_env_step=thread the envs step in a thread instead."
         )
 
 

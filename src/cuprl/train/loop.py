@@ -26,8 +26,8 @@ so far the agent is also saved as ``best.pt``; ``schedule.select_by`` says what 
 world's scenarios (``scenarios``: mean scenario success when logged, else ``eval/success``; ties broken
 by ``eval/return``), the validation layouts (``validation``) or the mean of both (``both``).
 
-Overlap: with ``schedule.overlap_env_step`` the envs step in a second thread (with ``schedule.env_process``
-on a CPU run, a second process) while the agent makes the vector step's updates, which then sample the
+Overlap: with ``schedule.overlap_env_step`` the envs step in a second thread (``"process"``, on a CPU run:
+a second process) while the agent makes the vector step's updates, which then sample the
 replay before that step's transitions are stored (:mod:`cuprl.train.env_worker`).
 
 Distillation: with a ``teacher`` (``cfg.teacher.run``), the teacher's mixture acts while it teaches and
@@ -170,7 +170,7 @@ class _Run:
                 n, self.device, {**cfg.env_kwargs(evaluation), "world": world, **shortcuts}
             )
 
-        if s.overlap_env_step and s.env_process and self.device.type == "cpu":
+        if s.overlap_env_step == "process" and self.device.type == "cpu":
             self.env = EnvProcess(k, {**cfg.env_kwargs(False), "world": world})
         elif s.overlap_env_step:
             self.env = ThreadedEnv(make_env(k, False))
