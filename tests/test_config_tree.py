@@ -53,8 +53,9 @@ def test_the_cpu_preset_gives_the_state_agent_its_own_batch_and_update_ratio():
     state, image = make_config("cpu", algo="sac"), make_config("cpu", algo="cuprl")
     assert (state.agent.batch_size, state.schedule.update_ratio) == (256, 0.0625)
     assert (image.agent.batch_size, image.schedule.update_ratio) == (64, 0.0625)
-    # the image agents' env step runs beside their update; the state agent's recipes were measured without
-    assert image.schedule.overlap_env_step and not state.schedule.overlap_env_step
+    # the image agents' env step runs beside their update, in a second process; the state agent's
+    # recipes were measured without the overlap
+    assert image.schedule.overlap_env_step == "process" and not state.schedule.overlap_env_step
     # --set still wins, and "algo" given as a --set item selects the state settings too.
     cfg = make_config("cpu", ["agent.batch_size=64"], algo="sac")
     assert (cfg.agent.batch_size, cfg.schedule.update_ratio) == (64, 0.0625)

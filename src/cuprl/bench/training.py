@@ -5,8 +5,8 @@ steady state. Steady state starts at the first log row past ``schedule.update_af
 warm-up, which makes no updates, is excluded); from there on the loop's :class:`~cuprl.train.loop.PhaseTimer`
 charges wall time to: ``env_step``, ``act``, ``replay_add`` (the store and the episode counters),
 ``replay_sample``, ``update``, ``evaluate``, ``log_checkpoint``, and the rest (``other``: loop overhead).
-With ``schedule.overlap_env_step`` the envs step in a second thread during the updates, and ``env_step``
-is the time the loop then still waited for them.
+With ``schedule.overlap_env_step`` the envs step in a second thread (or process) during the updates, and
+``env_step`` is the time the loop then still waited for them.
 """
 
 from __future__ import annotations

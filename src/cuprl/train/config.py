@@ -478,7 +478,10 @@ PRESETS["cpu"] = {
         # students learned pool4 as well, and plain cuprl learned empty in 32 000 steps
         # (docs/results.md, "One update per 16 env steps"). Until then 0.25, no overlap.
         "update_ratio": 0.0625,
-        "overlap_env_step": True,
+        # The env step in a second process instead (session 16): the envs and the update no longer
+        # take turns on the interpreter lock; the same run, 353-522 env-steps/s against 304-361 with
+        # the thread (cuprl bench train, 4 and 3 runs on the quiet 2-core CPU, docs/benchmarks.md).
+        "overlap_env_step": "process",
         "random_steps": 1600,
         "update_after_steps": 1600,
         # An evaluation (8 + 2 x 4 episodes of up to 400 steps) costs as much as ~4000 training steps on
@@ -502,7 +505,9 @@ STATE_PRESETS: dict[str, dict[str, Any]] = {
         # step, run ~1.6x the env steps per second and reached pool4's goals in as many wall-clock
         # minutes (~2; 3 seeds each, docs/results.md), needing more env steps. The image agents'
         # convolutions cost per sample, and their students learned less so: they keep 64. The state
-        # agent's recipes were measured without the overlap, so it stays off here.
+        # agent's recipes were measured without the overlap, so it stays off here: with it in a process
+        # (session 16) sac ran 1,648 against 1,356-1,509 env-steps/s but learned pool4 less reliably
+        # (81.5-100 % against 99.5-100 %, 3 seeds; docs/results.md, "The env step in a second process").
         "agent": {"batch_size": 256},
         "schedule": {"update_ratio": 0.0625, "overlap_env_step": False},
     },
