@@ -109,7 +109,7 @@ sac_pool4() {  # state sac (pose + 20 range beams) on pool4: 160 000 steps, thre
 }
 
 sac_pool4_b256() {  # state sac on pool4 with 4x fewer, 4x larger updates: batch 256, 1 update per 16 env steps
-    for seed in 0 1 2; do
+    for seed in $SEEDS; do
         train sac pool4 sac_pool4_b256 "$seed" 160000 "${EVERY[@]}" --set agent.batch_size=256 \
             --set schedule.update_ratio=0.0625
         evaluate "$OUT/sac_pool4_b256/seed$seed" pool4
