@@ -507,7 +507,7 @@ STATE_PRESETS: dict[str, dict[str, Any]] = {
         # convolutions cost per sample, and their students learned less so: they keep 64. The state
         # agent's recipes were measured without the overlap, so it stays off here: with it in a process
         # (session 16) sac ran 1,648 against 1,356-1,509 env-steps/s but learned pool4 less reliably
-        # (81.5-100 % against 99.5-100 %, 3 seeds; docs/results.md, "The env step in a second process").
+        # (mean cell 93.8 against 99.3 %, 6 seeds; docs/results.md, "The env step in a second process").
         "agent": {"batch_size": 256},
         "schedule": {"update_ratio": 0.0625, "overlap_env_step": False},
     },
