@@ -3,14 +3,17 @@ this one, and clear errors when the process fails or dies."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import torch
 
+from cuprl.envs.huauv_nav import TensorObs
 from cuprl.errors import ConfigError
 from cuprl.train.config import Schedule, make_config
 from cuprl.train.env_worker import EnvProcess, EnvProcessError, make_vector_env
 
-FIELDS = ("rgb", "depth", "pose", "rgb_frame", "depth_frame", "ranges")
+FIELDS = [f.name for f in dataclasses.fields(TensorObs)]
 
 
 def _kwargs(algo: str) -> dict:

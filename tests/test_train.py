@@ -182,10 +182,9 @@ def test_the_overlapped_env_step_is_seeded_and_stores_after_the_updates(tmp_path
 
     monkeypatch.setattr(loop, "EnvProcess", Counted)
     runs = {}
-    cases = (("thread", Recording, "overlap"), ("inline", Inline, "overlap"), ("process", None, "process"))
-    for name, executor, mode in (*cases, ("paper", None, "paper")):
+    cases = (("thread", Recording, "true"), ("inline", Inline, "true"), ("process", None, "process"))
+    for name, executor, overlap in (*cases, ("paper", None, "false")):
         monkeypatch.setattr(env_worker, "ThreadPoolExecutor", executor or real_executor)
-        overlap = {"overlap": "true", "process": "process", "paper": "false"}[mode]
         sets = [*TINY, f"schedule.overlap_env_step={overlap}"]
         cfg = make_config("tiny", sets, algo="cuprl", world="empty", steps=60, seed=0, device="cpu")
         train(cfg, tmp_path / name, progress=False)

@@ -164,14 +164,15 @@ class _Run:
 
         world = run_world(cfg, out)
 
-        def make_env(n: int, evaluation: bool, **shortcuts: Any):
+        def env_kwargs(evaluation: bool, **shortcuts: Any) -> dict[str, Any]:
             # world: the run directory's copy of the world file (rundir.RUN_WORLD)
-            return make_vector_env(
-                n, self.device, {**cfg.env_kwargs(evaluation), "world": world, **shortcuts}
-            )
+            return {**cfg.env_kwargs(evaluation), "world": world, **shortcuts}
+
+        def make_env(n: int, evaluation: bool, **shortcuts: Any):
+            return make_vector_env(n, self.device, env_kwargs(evaluation, **shortcuts))
 
         if s.overlap_env_step == "process" and self.device.type == "cpu":
-            self.env = EnvProcess(k, {**cfg.env_kwargs(False), "world": world})
+            self.env = EnvProcess(k, env_kwargs(False))
         elif s.overlap_env_step:
             self.env = ThreadedEnv(make_env(k, False))
         else:
