@@ -9,7 +9,7 @@ import threading
 
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from cuprl.cli import main
@@ -280,11 +280,12 @@ def test_update_ratio_below_one_updates_every_kth_env_step_across_envs(tmp_path)
     final=st.floats(1e-3, 1.0),
     at=st.floats(0.0, 1.5),
 )
+@example(steps=2, start=1.0, final=1.0, at=1.5)  # constant rates, a step past steps: no division by 0
 def test_lr_scale_is_one_then_linear_to_the_final_scale(steps, start, final, at):
     s = Schedule(steps=steps, lr_decay_from=start, lr_final_scale=final)
     step = int(at * steps)
     begin = start * steps
-    if step <= begin:
+    if step <= begin or start == 1.0:  # 1.0: constant, past steps too
         expected = 1.0
     else:  # a naive reference: the line through (begin, 1) and (steps, final), held after steps
         expected = 1.0 + (final - 1.0) * (min(step, steps) - begin) / (steps - begin)

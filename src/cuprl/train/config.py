@@ -190,9 +190,10 @@ class Schedule:
 
     def lr_scale(self, step: int) -> float:
         """The learning rates' factor at env step ``step``: 1 until ``lr_decay_from * steps``, then
-        linear to ``lr_final_scale`` at ``steps`` (and after)."""
+        linear to ``lr_final_scale`` at ``steps`` (and after); always 1 when they do not fall
+        (``lr_decay_from`` 1)."""
         start = self.lr_decay_from * self.steps
-        if step <= start:
+        if not self.lr_decays or step <= start:
             return 1.0
         done = min(1.0, (step - start) / (self.steps - start))
         return 1.0 - done * (1.0 - self.lr_final_scale)
