@@ -23,6 +23,7 @@
 #         teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel_rays5
 #         teacher_layouts_avg3k_replay400k_vel_boxes distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o
 #         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
+#         teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2
 #         (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
@@ -49,7 +50,8 @@ ALL+=" distill_proximity_shift_layouts teacher_layouts_avg1k teacher_layouts_avg
 ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layouts_avg3k_replay400k teacher_layouts_avg3k_replay400k_decay"
 ALL+=" teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel_rays5 teacher_layouts_avg3k_replay400k_vel_boxes"
 ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
-ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step report"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2 report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -601,6 +603,18 @@ teacher_layouts_avg3k_replay400k_vel_boxes08() {
 teacher_layouts_avg3k_replay400k_vel_boxes_step() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_step 12 both "${REPLAY400K[@]}" \
         --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.task.step_penalty=0.003
+}
+
+# vel_boxes with 4 (2) training envs instead of 16: the same 320 000 env steps and 80 000 updates fly 4 (8)
+# times as many layouts (a new one every 200 steps of every env: 400 (800) instead of 100), so that the
+# teacher meets more arrangements of the obstacles than the ~80 random ones a run of 16 envs sees
+teacher_layouts_avg3k_replay400k_vel_boxes_envs4() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_envs4 12 both "${REPLAY400K[@]}" \
+        --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set schedule.num_envs=4
+}
+teacher_layouts_avg3k_replay400k_vel_boxes_envs2() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_envs2 12 both "${REPLAY400K[@]}" \
+        --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set schedule.num_envs=2
 }
 
 cuprl_empty_r16o() {  # plain cuprl on empty with 1 update per 16 env steps and the env step overlapped (the
