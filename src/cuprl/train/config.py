@@ -507,8 +507,9 @@ STATE_PRESETS: dict[str, dict[str, Any]] = {
         # minutes (~2; 3 seeds each, docs/results.md), needing more env steps. The image agents'
         # convolutions cost per sample, and their students learned less so: they keep 64. The state
         # agent's recipes were measured without the overlap, so it stays off here: with it in a process
-        # (session 16) sac ran 1,648 against 1,356-1,509 env-steps/s but learned pool4 less reliably
-        # (mean cell 93.8 against 99.3 %, 6 seeds; docs/results.md, "The env step in a second process").
+        # (session 16) sac ran 1,648 against 1,356-1,509 env-steps/s, and over 12 seeds on pool4 it
+        # reached >= 95 % in both scenarios for 6 against 9 (mean cell 95.0 against 93.2 %; a draw, p =
+        # 0.40; docs/results.md, "The env step in a second process").
         "agent": {"batch_size": 256},
         "schedule": {"update_ratio": 0.0625, "overlap_env_step": False},
     },
