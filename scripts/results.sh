@@ -24,7 +24,7 @@
 #         teacher_layouts_avg3k_replay400k_vel_boxes distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o
 #         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
 #         teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2
-#         (issue 12); report
+#         teacher_layouts_avg3k_replay400k_vel_boxes_perenv (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -51,7 +51,8 @@ ALL+=" teacher_layouts_avg3k_spl100 teacher_layouts_avg3k_barriers teacher_layou
 ALL+=" teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel_rays5 teacher_layouts_avg3k_replay400k_vel_boxes"
 ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step"
-ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2 report"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -615,6 +616,13 @@ teacher_layouts_avg3k_replay400k_vel_boxes_envs4() {
 teacher_layouts_avg3k_replay400k_vel_boxes_envs2() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_envs2 12 both "${REPLAY400K[@]}" \
         --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set schedule.num_envs=2
+}
+
+# vel_boxes with a layout of its own for each of the 16 envs (env.layouts.per_env): 1 600 layouts in the same
+# 320 000 steps and 80 000 updates, without envs4's cost of 4 env steps per layout for every 16 of them
+teacher_layouts_avg3k_replay400k_vel_boxes_perenv() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_perenv 12 both "${REPLAY400K[@]}" \
+        --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.layouts.per_env=true
 }
 
 cuprl_empty_r16o() {  # plain cuprl on empty with 1 update per 16 env steps and the env step overlapped (the

@@ -33,7 +33,8 @@ Terminated on collision (closer than 0.62 m to an obstacle or wall, z < -1.1 or 
 scenario episodes, on arrival. In training episodes the goal respawns on arrival. Truncated after
 ``max_episode_steps`` (1000). With random layouts (``config.layouts``, issue 15) every env's episode is
 also truncated after ``layouts.steps_per_layout`` steps in one layout, and all envs restart in the
-next layout (layout i of the reset seed s: :func:`cuprl.sim.layouts.random_layout`). The vector env
+next layout (layout i of the reset seed s: :func:`cuprl.sim.layouts.random_layout`; with
+``layouts.per_env``, camera off, env j flies layout i of seed s + j). The vector env
 autoresets on the next step (Gymnasium's NEXT_STEP mode) unless made with ``autoreset=False``; the
 single env never does (call ``reset``, which also moves to the next layout). ``reset`` takes no
 ``options``: a non-empty one is a ConfigError.
@@ -74,7 +75,9 @@ from torch import Tensor
 from cuprl.envs.spec import ObservationSpec
 from cuprl.errors import ActionError, ConfigError
 from cuprl.sim import task
+from cuprl.sim.geometry import SceneGeometry
 from cuprl.sim.layouts import random_layout
+from cuprl.sim.prisms import RowGeometry
 from cuprl.sim.simulator import SimConfig, SimState, Simulator, StepResult
 from cuprl.sim.task import EVENT_NAMES, pose_bounds
 from cuprl.sim.world import World
@@ -270,6 +273,14 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         if self.sim_config.layouts.enabled:  # a layout that cannot be drawn fails here, not hours into a run
             probe = dataclasses.replace(self.sim_config.layouts, base_fraction=0.0)
             random_layout(self._base_world, probe, 0, 0, VehicleLimits.from_task(self.sim_config.task))
+            if self.sim_config.layouts.per_env:
+                if self.sim_config.camera_enabled:
+                    raise ConfigError(
+                        "env.layouts.per_env with the camera on: the renderer packs one world per batch, so "
+                        "only camera-off envs (the state agent) fly a layout each; set camera=False (the "
+                        "state sac) or env.layouts.per_env=false"
+                    )
+                RowGeometry([SceneGeometry.from_world(self._base_world)])  # upright prisms only
         self._layout_seed, self._layout_index, self._layout_steps = 0, 0, 0
         self._layout_due = False  # every episode was truncated for a new layout; the next step starts it
 
@@ -350,12 +361,19 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         return self._layout_index
 
     def _next_layout(self) -> None:
-        """Swap the simulator's world for the next layout; every row must restart in it."""
+        """Swap the simulator's world for the next layout (with ``layouts.per_env``, each env's for its
+        next one: env i's of seed ``reset seed + i``); every row must restart in it."""
         self._layout_index += 1
         cfg = self.sim_config
         limits = VehicleLimits.from_task(cfg.task)
-        world = random_layout(self._base_world, cfg.layouts, self._layout_seed, self._layout_index, limits)
-        self.sim.set_world(world)
+
+        def layout(seed: int) -> World:
+            return random_layout(self._base_world, cfg.layouts, seed, self._layout_index, limits)
+
+        if cfg.layouts.per_env:
+            self.sim.set_worlds([layout(self._layout_seed + i) for i in range(self.num_envs)])
+        else:
+            self.sim.set_world(layout(self._layout_seed))
         self._layout_steps, self._layout_due = 0, False
 
     def _count_layout_step(self, res: StepResult) -> StepResult:

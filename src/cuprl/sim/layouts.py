@@ -7,7 +7,10 @@ with its own random materials, so that a run can see a new layout every ``steps_
 steps (:class:`LayoutConfig`; the vector env swaps them, ``cuprl.envs.huauv_nav``).
 
 The simulator's geometry is static within a layout (it is packed once, :mod:`cuprl.sim.geometry`), so a
-layout is shared by all N envs of a batch and changes for all of them at once, between episodes.
+layout is shared by all N envs of a batch and changes for all of them at once, between episodes. With
+``per_env`` (camera off only) each env flies a layout of its own (:class:`cuprl.sim.prisms.RowGeometry`):
+env i of a batch reset with seed s flies the layouts of seed s + i (its own env seed), so N envs meet N
+times the layouts in the same steps, and still change them all at once.
 
 Layout ``i`` of seed ``s`` is a pure function of ``(s, i)`` and the config: the same on every rerun.
 """
@@ -68,6 +71,10 @@ class LayoutConfig:
             and a door apart, and a door from the walls they run along.
         door_m: m, (narrowest, widest) opening of a barrier (ours: 1.4 to 1.8; the narrowest must
             exceed twice the collision radius, as ``gap_m``).
+        per_env: each env of the batch flies a layout of its own, env i those of its own seed (module
+            docstring), instead of all sharing one (ours, issue 12; default off). Only with the camera
+            off (``camera_enabled=False``: the renderer packs one world per batch), and every obstacle
+            of the base world must be an upright box or cylinder.
     """
 
     enabled: bool = False
@@ -82,10 +89,12 @@ class LayoutConfig:
     barrier_fraction: float = 0.0
     barriers: tuple[int, int] = (1, 2)
     door_m: Range = (1.4, 1.8)
+    per_env: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ConfigError(f"LayoutConfig.enabled={self.enabled!r} must be true or false")
+        for name in ("enabled", "per_env"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"LayoutConfig.{name}={getattr(self, name)!r} must be true or false")
         steps = self.steps_per_layout
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
             raise ConfigError(f"LayoutConfig.steps_per_layout={steps!r} must be an integer >= 1")

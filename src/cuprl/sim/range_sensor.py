@@ -35,7 +35,9 @@ level when the camera pitches (the body has no pitch state: the vehicle flies le
 obstacle is an upright prism — a box turned about z only, or a cylinder with a vertical axis, as in
 ``empty``, ``pool4``, ``pool4-test`` and every random layout (the mazes' horizontal beams are not) — the
 beams are cast against every prism of a kind at once, with the same ray tests
-(:class:`_UprightPrisms`), instead of one primitive at a time; the two agree to float rounding (tests).
+(:class:`~cuprl.sim.prisms.UprightPrisms`), instead of one primitive at a time; the two agree to float
+rounding (tests). A batch whose envs fly worlds of their own (:class:`~cuprl.sim.prisms.RowGeometry`)
+always takes that path, each row's beams against its own world's prisms.
 The same code runs on CPU and CUDA and has no host synchronisation.
 """
 
@@ -48,7 +50,8 @@ import torch
 from torch import Tensor
 
 from cuprl.errors import ConfigError
-from cuprl.sim.geometry import BIG, EPS_T, SceneGeometry, ray_box, ray_cylinder
+from cuprl.sim.geometry import EPS_T, SceneGeometry
+from cuprl.sim.prisms import RowGeometry, UprightPrisms
 
 
 @dataclass(frozen=True)
@@ -131,13 +134,16 @@ class RangeSensor:
     """Reads N range sensors of one world at once.
 
     Args:
-        geometry: the world's geometry.
+        geometry: the world's geometry, or one world per env row (:class:`~cuprl.sim.prisms.RowGeometry`).
         cfg: the sensor (``cfg.enabled`` is the simulator's business; a sensor built here always reads).
         device: where the readings are computed.
     """
 
     def __init__(
-        self, geometry: SceneGeometry, cfg: RangeSensorConfig, device: torch.device | str = "cpu"
+        self,
+        geometry: SceneGeometry | RowGeometry,
+        cfg: RangeSensorConfig,
+        device: torch.device | str = "cpu",
     ) -> None:
         self.geometry = geometry
         self.cfg = cfg
@@ -153,7 +159,9 @@ class RangeSensor:
         self._sin = (level * angles.sin()).flatten().to(torch.float32)
         rays = angles.numel()
         self._up = rows.sin()[:, None].expand(-1, rays).flatten().to(torch.float32)  # 0 for a level row
-        self._prisms = _UprightPrisms.of(geometry, self.device)
+        self._prisms = (
+            geometry.prisms if isinstance(geometry, RowGeometry) else UprightPrisms.of(geometry, self.device)
+        )
 
     @property
     def num_beams(self) -> int:
@@ -193,58 +201,3 @@ class RangeSensor:
     def for_world(cls, world, cfg: RangeSensorConfig, device: torch.device | str = "cpu") -> RangeSensor:
         """A sensor for a :class:`cuprl.sim.world.World`."""
         return cls(SceneGeometry.from_world(world), cfg, device)
-
-
-@dataclass(frozen=True)
-class _UprightPrisms:
-    """A scene's obstacles as upright prisms, their parameters stacked per kind, for the sensor's rays.
-
-    Cylinders: centre (C, 3), radius, half length; boxes: centre (B, 3), the upper-left 2x2 block of the
-    local -> world rotation, half extents (B, 3). The ray tests are the general search's own
-    (:func:`~cuprl.sim.geometry.ray_cylinder`, :func:`~cuprl.sim.geometry.ray_box`), given every prism
-    of a kind at once along a last axis.
-    """
-
-    cyl: tuple[Tensor, ...] | None
-    box: tuple[Tensor, ...] | None
-
-    @classmethod
-    def of(cls, geometry: SceneGeometry, device: torch.device) -> _UprightPrisms | None:
-        """The stacks, or None when some obstacle is not an upright box or cylinder (a sphere, a tilt)."""
-        cyl, box = [], []
-        for prim in geometry.primitives:
-            r = prim.rot if prim.rot is not None else ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-            if prim.kind == "sphere" or r[2] != (0.0, 0.0, 1.0) or r[0][2] != 0.0 or r[1][2] != 0.0:
-                return None
-            if prim.kind == "cylinder":
-                cyl.append((*prim.center, prim.size[0], prim.size[1]))
-            else:
-                box.append((*prim.center, r[0][0], r[1][0], r[0][1], r[1][1], *prim.size))
-
-        def stack(rows):
-            return (
-                tuple(torch.tensor(col, dtype=torch.float32, device=device) for col in zip(*rows))
-                if rows
-                else None
-            )
-
-        return cls(stack(cyl), stack(box))
-
-    def nearest(self, pos: Tensor, dx: Tensor, dy: Tensor, dz: Tensor, t_min: float) -> Tensor:
-        """(N, beams) distance to the nearest prism (``BIG`` for none) along the directions (dx, dy, dz)
-        (N, beams) from ``pos`` (N, 3). A prism turns about z only, so a direction's z is the same in
-        its frame."""
-        best = torch.full_like(dx, BIG)
-        px, py, pz = (pos[:, i, None, None] for i in range(3))  # (N, 1, 1)
-        dx, dy, dz = dx[..., None], dy[..., None], dz[..., None]  # (N, beams, 1): the last axis: prisms
-        if self.cyl is not None:
-            cx, cy, cz, radius, half_length = self.cyl  # upright: the local frame is the world's, shifted
-            t, _ = ray_cylinder((px - cx, py - cy, pz - cz), (dx, dy, dz), radius, half_length, t_min)
-            best = torch.minimum(best, t.amin(-1))
-        if self.box is not None:
-            cx, cy, cz, r00, r10, r01, r11, hx, hy, hz = self.box
-            wx, wy = px - cx, py - cy  # local = R^T (world - centre); R turns about z only
-            local = (r00 * wx + r10 * wy, r01 * wx + r11 * wy, pz - cz)
-            t, _ = ray_box(local, (r00 * dx + r10 * dy, r01 * dx + r11 * dy, dz), (hx, hy, hz), t_min)
-            best = torch.minimum(best, t.amin(-1))
-        return best

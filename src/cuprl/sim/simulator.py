@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import torch
@@ -25,7 +26,9 @@ from cuprl.host_reads import avoids_host_reads
 from cuprl.sim import dynamics, rng, task
 from cuprl.sim.camera import Camera, CameraConfig, Frames, encode_depth
 from cuprl.sim.dynamics import BodyState, DynamicsConfig
+from cuprl.sim.geometry import SceneGeometry
 from cuprl.sim.layouts import LayoutConfig
+from cuprl.sim.prisms import RowGeometry
 from cuprl.sim.randomization import Appearance, RandomizationConfig, add_camera_noise, sample_appearance
 from cuprl.sim.range_sensor import RangeSensor, RangeSensorConfig
 from cuprl.sim.stereo import StereoConfig, StereoDepth
@@ -255,6 +258,7 @@ class Simulator:
                 f"it has: {', '.join(sorted(world.scenarios)) or 'none'}"
             )
         self.world = world
+        self.worlds: tuple[World, ...] | None = None
         stereo = cfg.depth_source == "stereo"
         # With stereo depth the camera renders RGB only; the depth comes from the stereo pair.
         cam_cfg = dataclasses.replace(cfg.camera, render_depth=False) if stereo else cfg.camera
@@ -267,6 +271,48 @@ class Simulator:
             RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
         )
 
+    def set_worlds(self, worlds: Sequence[World]) -> None:
+        """Fly world i in env row i from now on: a layout of its own per env (``layouts.per_env``).
+
+        Only without the camera (``camera_enabled=False``): the renderer packs one world per batch. Every
+        obstacle must be an upright prism and every world must share the arena
+        (:class:`~cuprl.sim.prisms.RowGeometry`). :attr:`world` becomes row 0's world and
+        :attr:`worlds` holds every row's. As with :meth:`set_world`, every row must then restart
+        (:meth:`reset` with an all-true mask), and :meth:`step` and :meth:`reset` refuse a state with
+        another number of rows. :meth:`set_world` returns to one world for every row.
+
+        Raises:
+            ConfigError: the camera is on, a world fails the checks, or the worlds do not fit one
+                :class:`~cuprl.sim.prisms.RowGeometry`.
+        """
+        cfg = self.cfg
+        if cfg.camera_enabled:
+            raise ConfigError(
+                "Simulator.set_worlds: a world per env row needs SimConfig.camera_enabled=False (the "
+                "renderer packs one world per batch); use set_world, or turn the camera off"
+            )
+        worlds = tuple(worlds)
+        if not worlds:
+            raise ConfigError("Simulator.set_worlds: give one world per env row; got none")
+        self.set_world(worlds[0])
+        limits = VehicleLimits.from_task(cfg.task)
+        for world in worlds[1:]:
+            if limits != VehicleLimits():
+                check_world(world, limits)
+        self.worlds = worlds
+        self.geometry = RowGeometry([SceneGeometry.from_world(w) for w in worlds], self.device)
+        self.range_sensor = (
+            RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
+        )
+
+    def _check_rows(self, n: int, caller: str) -> None:
+        """Refuse a state whose rows are not the worlds' of :meth:`set_worlds`."""
+        if self.worlds is not None and n != len(self.worlds):
+            raise ConfigError(
+                f"Simulator.{caller}: the state has {n} env rows but set_worlds gave {len(self.worlds)} "
+                "worlds, one per row; give as many worlds as rows"
+            )
+
     def init_state(self, seeds: Tensor) -> tuple[SimState, StepResult]:
         """Start every env's first episode.
 
@@ -278,6 +324,7 @@ class Simulator:
         """
         seeds = seeds.to(device=self.device, dtype=torch.int64)
         n = seeds.shape[0]
+        self._check_rows(n, "init_state")
         zeros_i = torch.zeros(n, dtype=torch.int64, device=self.device)
         blank = SimState(
             body=BodyState.at_rest(torch.zeros(n, 3, device=self.device), torch.zeros(n, device=self.device)),
@@ -301,6 +348,7 @@ class Simulator:
     def reset(self, state: SimState, mask: Tensor) -> tuple[SimState, StepResult]:
         """Start a new episode in the rows selected by ``mask`` (N,) bool; render all rows."""
         mask = mask.to(device=self.device, dtype=torch.bool)
+        self._check_rows(state.num_envs, "reset")
         if state.appearance.tint.shape[1] != self.camera.num_materials:  # started in another world
             if not bool(mask.all()):
                 raise ConfigError(
@@ -346,6 +394,7 @@ class Simulator:
             The next state and the step's outputs.
         """
         n = state.num_envs
+        self._check_rows(n, "step")
         if state.appearance.tint.shape[1] != self.camera.num_materials:
             raise ConfigError(
                 "Simulator.step: the state was started in another world (set_world); reset every row first"

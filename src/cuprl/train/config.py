@@ -304,6 +304,12 @@ class RunConfig:
                 f"teacher.run is set for the state agent {self.algo!r}; a teacher distils into an image "
                 "algorithm (e.g. --algo cuprl)"
             )
+        if self.env.layouts.per_env and ALGORITHMS[self.algo]["policy_input"] != "state":
+            raise ConfigError(
+                f"env.layouts.per_env with the image algorithm {self.algo!r}: the renderer packs one world "
+                "per batch, so only the state agent (--algo sac) flies a layout per env; set "
+                "env.layouts.per_env=false"
+            )
         given = {}
         for name, kind in (("agent", AgentConfig), ("replay", ReplayConfig)):
             value = getattr(self, name)
