@@ -24,7 +24,8 @@
 #         teacher_layouts_avg3k_replay400k_vel_boxes distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o
 #         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
 #         teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2
-#         teacher_layouts_avg3k_replay400k_vel_boxes_perenv (issue 12); report
+#         teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox
+#         (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -52,7 +53,7 @@ ALL+=" teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel
 ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2"
-ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv report"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -623,6 +624,14 @@ teacher_layouts_avg3k_replay400k_vel_boxes_envs2() {
 teacher_layouts_avg3k_replay400k_vel_boxes_perenv() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_perenv 12 both "${REPLAY400K[@]}" \
         --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.layouts.per_env=true
+}
+
+# the same with teacher_layouts_proximity's cost for flying within 1 m of an obstacle (up to 0.05 a step):
+# 5 of perenv's 6 seeds lose their pool4-test episodes mostly by hitting the square column's corners
+teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox 12 both "${REPLAY400K[@]}" \
+        --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.layouts.per_env=true \
+        --set env.task.proximity_penalty=0.05
 }
 
 cuprl_empty_r16o() {  # plain cuprl on empty with 1 update per 16 env steps and the env step overlapped (the
