@@ -249,9 +249,7 @@ class Simulator:
         world's materials. Until then :meth:`step` refuses a state whose material count differs.
         """
         cfg = self.cfg
-        limits = VehicleLimits.from_task(cfg.task)
-        if limits != VehicleLimits():  # load_world checked the default task's limits; these differ
-            check_world(world, limits)
+        self._check_limits(world)
         if cfg.task.scenario is not None and cfg.task.scenario not in world.scenarios:
             raise ConfigError(
                 f"world '{world.name}' has no scenario '{cfg.task.scenario}'; "
@@ -295,15 +293,20 @@ class Simulator:
         if not worlds:
             raise ConfigError("Simulator.set_worlds: give one world per env row; got none")
         self.set_world(worlds[0])
-        limits = VehicleLimits.from_task(cfg.task)
         for world in worlds[1:]:
-            if limits != VehicleLimits():
-                check_world(world, limits)
+            self._check_limits(world)
         self.worlds = worlds
         self.geometry = RowGeometry([SceneGeometry.from_world(w) for w in worlds], self.device)
         self.range_sensor = (
             RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
         )
+
+    def _check_limits(self, world: World) -> None:
+        """Check ``world`` against this task's vehicle limits where they differ from the default task's
+        (which :func:`~cuprl.sim.world.load_world` checked)."""
+        limits = VehicleLimits.from_task(self.cfg.task)
+        if limits != VehicleLimits():
+            check_world(world, limits)
 
     def _check_rows(self, n: int, caller: str) -> None:
         """Refuse a state whose rows are not the worlds' of :meth:`set_worlds`."""
