@@ -25,7 +25,7 @@
 #         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
 #         teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2
 #         teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox
-#         (issue 12); report
+#         teacher_layouts_avg3k_replay400k_vel_boxes_prox (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -53,7 +53,8 @@ ALL+=" teacher_layouts_avg3k_replay400k_vel teacher_layouts_avg3k_replay400k_vel
 ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2"
-ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox report"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_prox report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -632,6 +633,13 @@ teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox 12 both "${REPLAY400K[@]}" \
         --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.layouts.per_env=true \
         --set env.task.proximity_penalty=0.05
+}
+
+# the proximity cost without per-env layouts (the 16 envs share one layout, as in ..._vel_boxes): which of
+# the two ingredients of ..._perenv_prox solves pool4-test
+teacher_layouts_avg3k_replay400k_vel_boxes_prox() {
+    layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_prox 12 both "${REPLAY400K[@]}" \
+        --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.task.proximity_penalty=0.05
 }
 
 cuprl_empty_r16o() {  # plain cuprl on empty with 1 update per 16 env steps and the env step overlapped (the
