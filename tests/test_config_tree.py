@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -11,6 +12,7 @@ from cuprl.errors import ConfigError
 from cuprl.train.config import (
     DERIVED,
     PRESETS,
+    STATE_ONLY_PRESETS,
     RunConfig,
     config_dict,
     config_from_dict,
@@ -31,6 +33,10 @@ def _leaves(node, prefix=""):
 @pytest.mark.parametrize("algo", list(ALGORITHMS))
 @pytest.mark.parametrize("preset", list(PRESETS))
 def test_config_json_round_trips_for_every_algorithm_and_preset(algo, preset):
+    if preset in STATE_ONLY_PRESETS and ALGORITHMS[algo]["policy_input"] != "state":
+        with pytest.raises(ConfigError, match=f"preset {preset!r} is for the state agent"):
+            make_config(preset, algo=algo, world="empty", steps=1600)
+        return
     cfg = make_config(preset, algo=algo, world="empty", steps=1600)
     data = json.loads(json.dumps(config_dict(cfg)))
     assert data["format"] == 2
@@ -61,6 +67,18 @@ def test_the_cpu_preset_gives_the_state_agent_its_own_batch_and_update_ratio():
     assert (cfg.agent.batch_size, cfg.schedule.update_ratio) == (64, 0.0625)
     assert make_config("cpu", ["algo=sac"]).agent.batch_size == 256
     assert "tiny" not in STATE_PRESETS and make_config("tiny", algo="sac").agent.batch_size == 64
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_cpu_layouts_preset_is_the_measured_recipe(seed):
+    """``--preset cpu-layouts`` builds exactly the config of the six runs docs/results.md reports (the
+    per-env layout teachers with the proximity cost), whose last checkpoints solved pool4-test."""
+    runs = Path(__file__).parents[1] / "docs/results/runs"
+    path = runs / "teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox" / f"seed{seed}/config.json"
+    measured = config_from_dict(json.loads(path.read_text()))
+    cfg = make_config("cpu-layouts", algo="sac", world="pool4", steps=320_000, seed=seed, device="cpu")
+    assert differences(measured, cfg) == []
+    assert cfg.env.layouts.per_env and cfg.env.task.proximity_penalty == 0.05
 
 
 def test_dotted_set_reaches_nested_leaves():

@@ -429,6 +429,16 @@ def _derive(algo: str, env: Any, agent: Mapping[str, Any], replay: Mapping[str, 
 
 
 # ---------------------------------------------------------------------- building from plain data
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _merge(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
+
+
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
         "agent": {
@@ -522,6 +532,50 @@ STATE_PRESETS: dict[str, dict[str, Any]] = {
 }
 """What a preset sets differently for the state agent (``sac``), over :data:`PRESETS` (before ``--set``)."""
 
+PRESETS["cpu-layouts"] = _merge(
+    PRESETS["cpu"],
+    {
+        # The state agent that flies layouts it never saw (pool4-test), found over 24 recipes on the
+        # 2-core CPU (docs/results.md, "A layout per env and a cost near obstacles"): trained 320 000
+        # steps on pool4, its last checkpoint reached 200 of 200 in both scenarios of pool4 and of
+        # pool4-test for 6 seeds of 6 (~30 min a run, three runs beside each other on the 2 cores).
+        "env": {
+            "task": {
+                "pose": "paper_vel",  # the pose vector with the body velocity (a stall shows)
+                "proximity_penalty": 0.05,  # up to 0.05 a step within 1 m of an obstacle
+            },
+            "layouts": {
+                # a random layout of 6-9 obstacles (3 in 5 boxes) around the world every 200 steps,
+                # each of the 16 envs its own
+                "enabled": True,
+                "steps_per_layout": 200,
+                "obstacles": [6, 9],
+                "box_fraction": 0.6,
+                "per_env": True,
+            },
+        },
+        "replay": {"capacity": 400_000},
+        # Batch 64, one update per 4 env steps (80 000 updates in 320 000 steps); the policy acting and
+        # evaluated is an average of the actor's weights over ~3000 updates.
+        "agent": {"batch_size": 64, "policy_average_tau": 0.0003},
+        "schedule": {
+            "update_ratio": 0.25,
+            "overlap_env_step": False,
+            "eval_every_steps": 16_000,
+            "log_every_steps": 1600,
+            "checkpoint_every_steps": 16_000,
+            # best.pt by pool4's scenarios and 12 held-out random layouts; the last checkpoint was the
+            # better pick (6 of 6 seeds against 4 of 6 on pool4-test), and is cuprl evaluate's default
+            "validation_layouts": 12,
+            "select_by": "both",
+        },
+    },
+)
+"""``cpu-layouts``: the ``cpu`` preset's state agent trained on random layouts, for the state agent only
+(``sac``; each env's own layout needs the camera off). Image agents: ``cpu``, distilled from such a run
+with ``--teacher``."""
+STATE_ONLY_PRESETS = ("cpu-layouts",)
+
 
 def parse_value(text: str) -> Any:
     """A ``--set`` value: JSON (numbers, true/false, null, quoted strings, lists), else the raw string."""
@@ -597,16 +651,6 @@ def check_key(key: str) -> tuple[str, ...]:
         valid = ", ".join(sorted(f"{key}.{n}" for n in hints_of(cls) if f"{key}.{n}" not in DERIVED))
         raise ConfigError(f"--set {key}: a table, not a value; set one of its keys: {valid}")
     return path
-
-
-def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in over.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = _merge(dict(out[key]), value)
-        else:
-            out[key] = value
-    return out
 
 
 def _check_tree(data: Mapping[str, Any], prefix: tuple[str, ...] = ()) -> None:
@@ -741,7 +785,13 @@ def make_config(
 
     pairs = _pairs(overrides)
     algo = pairs.get("algo", data.get("algo", RunConfig.__dataclass_fields__["algo"].default))
-    if preset in STATE_PRESETS and ALGORITHMS.get(algo, {}).get("policy_input") == "state":
+    state = ALGORITHMS.get(algo, {}).get("policy_input") == "state"
+    if preset in STATE_ONLY_PRESETS and algo in ALGORITHMS and not state:
+        raise ConfigError(
+            f"preset {preset!r} is for the state agent (--algo sac), not {algo!r}: image agents train with "
+            "--preset cpu (distil a cpu-layouts run into them with --teacher RUN)"
+        )
+    if preset in STATE_PRESETS and state:
         data = _merge(data, STATE_PRESETS[preset])
     return config_from_dict(_set_leaves(data, pairs), f"preset {preset!r} with --set")
 
