@@ -324,7 +324,7 @@ class Camera:
         """Nearest hit among the world and the goal marker: (t, surface id), each (N, M)."""
         t, surface = self.geometry.nearest(o, d, origins, t_min, half_space)
         half = (GOAL_HALF_M, GOAL_HALF_M, GOAL_HALF_M)
-        goal_t, _ = ray_box(tuple(o[i] - goal[:, i : i + 1] for i in range(3)), d, half, t_min)
+        goal_t, _ = ray_box(tuple(o[i] - goal[:, i : i + 1] for i in range(3)), d, half, t_min, normal=False)
         on_goal = goal_t < t
         return torch.minimum(goal_t, t), torch.where(on_goal, GOAL_SURFACE, surface)
 

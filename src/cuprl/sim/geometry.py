@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -102,8 +103,8 @@ def _dot3(v: V3, coeffs: tuple[float, float, float]) -> Tensor:
 
 # ---------------------------------------------------------------------- primitives in their own frame
 def ray_box(
-    o: V3, d: V3, half: tuple[float, float, float], t_min: Tensor | float = EPS_T
-) -> tuple[Tensor, V3]:
+    o: V3, d: V3, half: tuple[float, float, float], t_min: Tensor | float = EPS_T, normal: bool = True
+) -> tuple[Tensor, V3 | None]:
     """Entry of local rays into an axis-aligned box centred at the origin (slab test).
 
     Uses plain IEEE reciprocals: an axis-parallel ray gets +-inf slab distances, and the NaN of a ray
@@ -112,6 +113,7 @@ def ray_box(
     Args:
         t_min: (...) or scalar m; entries at or before it are ignored. A ray that starts part-way along
             a line (a reflection traced from a mirrored origin) passes where it really starts.
+        normal: False: skip the normal (None), for callers that need the distance only.
 
     Returns:
         (t, normal): t (...) m to the entry point, ``BIG`` on a miss or from inside; the local unit
@@ -128,22 +130,24 @@ def ray_box(
         t_far = hi if t_far is None else torch.minimum(t_far, hi)
     hit = (t_near <= t_far) & (t_near > t_min)
     t = torch.where(hit, t_near, BIG)
+    if not normal:
+        return t, None
     # The entry face is the axis whose slab was entered last; its normal opposes the ray. Through an
     # edge or corner several slabs tie: the first of them is taken, so the normal stays unit length.
-    normal, taken = [], None
+    faces, taken = [], None
     for lo, d_i in zip(per_axis, d):
         this = lo == t_near if taken is None else (lo == t_near) & ~taken
-        normal.append(torch.where(this, -torch.sign(d_i), 0.0))
+        faces.append(torch.where(this, -torch.sign(d_i), 0.0))
         taken = this if taken is None else taken | this
-    return t, tuple(normal)  # type: ignore[return-value]
+    return t, tuple(faces)  # type: ignore[return-value]
 
 
 def ray_cylinder(
-    o: V3, d: V3, radius: float, half_length: float, t_min: Tensor | float = EPS_T
-) -> tuple[Tensor, V3]:
+    o: V3, d: V3, radius: float, half_length: float, t_min: Tensor | float = EPS_T, normal: bool = True
+) -> tuple[Tensor, V3 | None]:
     """Entry of local rays into a finite cylinder (axis local z, centred at the origin): (t, normal).
 
-    ``t_min`` as in :func:`ray_box`.
+    ``t_min`` and ``normal`` as in :func:`ray_box`.
     """
     ox, oy, oz = o
     dx, dy, dz = d
@@ -167,14 +171,15 @@ def ray_cylinder(
     t_cap = torch.where(cap_ok, t_cap, big)
     on_side = t_side <= t_cap
     t = torch.minimum(t_side, t_cap)
+    if not normal:
+        return t, None
     inv_r = 1.0 / radius
     zero = torch.zeros_like(t)
-    normal = (
+    return t, (
         torch.where(on_side, (ox + t * dx) * inv_r, zero),
         torch.where(on_side, (oy + t * dy) * inv_r, zero),
         torch.where(on_side, zero, -torch.sign(dz)),
     )
-    return t, normal
 
 
 def ray_sphere(o: V3, d: V3, radius: float, t_min: Tensor | float = EPS_T) -> tuple[Tensor, V3]:
@@ -215,7 +220,7 @@ def sdf_sphere(p: V3, radius: float) -> Tensor:
 def ray_aabb(o: Tensor, d: Tensor, center: Tensor, half: float) -> Tensor:
     """Entry distance (...) of world rays (..., 3) into axis-aligned cubes at ``center`` (..., 3)."""
     rel = o - center
-    t, _ = ray_box(rel.unbind(-1), d.unbind(-1), (half, half, half))
+    t, _ = ray_box(rel.unbind(-1), d.unbind(-1), (half, half, half), normal=False)
     return t
 
 
@@ -256,6 +261,7 @@ class SceneGeometry:
         self.half_width_m = float(half_width_m)
         self.floor_z_m = float(floor_z_m)
         self.wall_top_z_m = float(wall_top_z_m)
+        self._upright: dict[tuple, Any] = {}  # (device, dtype) -> UprightPrisms, or None: not upright
 
     @property
     def num_obstacles(self) -> int:
@@ -287,7 +293,20 @@ class SceneGeometry:
 
     # ------------------------------------------------------------------ signed distance
     def obstacle_sdf(self, p: Tensor) -> Tensor:
-        """Signed distance (...) from world points (..., 3) to the nearest obstacle surface (inf if none)."""
+        """Signed distance (...) from world points (..., 3) to the nearest obstacle surface (inf if none).
+
+        A scene of upright prisms (every shipped world but the mazes) meets all its obstacles of a kind
+        in one tensor operation (:class:`~cuprl.sim.prisms.UprightPrisms`, the same distances to the
+        bit); other scenes take one primitive at a time.
+        """
+        where = (p.device, p.dtype)
+        if where not in self._upright:
+            from cuprl.sim.prisms import UprightPrisms  # it builds on this module
+
+            self._upright[where] = UprightPrisms.of(self, p.device, p.dtype) if self.primitives else None
+        prisms = self._upright[where]
+        if prisms is not None:
+            return prisms.sdf(p)
         pw = p.unbind(-1)
         best = torch.full(p.shape[:-1], float("inf"), device=p.device, dtype=p.dtype)
         for prim in self.primitives:
@@ -365,9 +384,9 @@ class SceneGeometry:
             lo = prim.point_to_local(o) if local_origins is None else tuple(local_origins[k])
             ld = prim.dir_to_local(d)
             if prim.kind == "box":
-                t, _ = ray_box(lo, ld, prim.size, t_min)
+                t, _ = ray_box(lo, ld, prim.size, t_min, normal=False)
             elif prim.kind == "cylinder":
-                t, _ = ray_cylinder(lo, ld, prim.size[0], prim.size[1], t_min)
+                t, _ = ray_cylinder(lo, ld, prim.size[0], prim.size[1], t_min, normal=False)
             else:
                 t, _ = ray_sphere(lo, ld, prim.size[0], t_min)
             closer = t < best_t

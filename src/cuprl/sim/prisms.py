@@ -70,7 +70,9 @@ class UprightPrisms:
     box_valid: Tensor | None = None
 
     @classmethod
-    def of(cls, geometry: SceneGeometry, device: torch.device | str) -> UprightPrisms | None:
+    def of(
+        cls, geometry: SceneGeometry, device: torch.device | str, dtype: torch.dtype = torch.float32
+    ) -> UprightPrisms | None:
         """One scene's stacks, shared by every ray and point; None when some obstacle is not upright."""
         columns = _columns(geometry)
         if columns is None:
@@ -78,9 +80,7 @@ class UprightPrisms:
 
         def stack(rows):
             return (
-                tuple(torch.tensor(col, dtype=torch.float32, device=device) for col in zip(*rows))
-                if rows
-                else None
+                tuple(torch.tensor(col, dtype=dtype, device=device) for col in zip(*rows)) if rows else None
             )
 
         return cls(stack(columns[0]), stack(columns[1]))
@@ -132,14 +132,17 @@ class UprightPrisms:
         dx, dy, dz = dx[..., None], dy[..., None], dz[..., None]  # (N, rays, 1): the last axis: prisms
         if self.cyl is not None:
             cx, cy, cz, radius, half_length = self.cyl  # upright: the local frame is the world's, shifted
-            t, _ = ray_cylinder((px - cx, py - cy, pz - cz), (dx, dy, dz), radius, half_length, t_min)
+            t, _ = ray_cylinder(
+                (px - cx, py - cy, pz - cz), (dx, dy, dz), radius, half_length, t_min, normal=False
+            )
             if self.cyl_valid is not None:
                 t = torch.where(self.cyl_valid, t, BIG)
             best = torch.minimum(best, t.amin(-1))
         if self.box is not None:
             cx, cy, cz, r00, r10, r01, r11, hx, hy, hz = self.box
             local = self._box_local(px - cx, py - cy, pz - cz)
-            t, _ = ray_box(local, (r00 * dx + r10 * dy, r01 * dx + r11 * dy, dz), (hx, hy, hz), t_min)
+            direction = (r00 * dx + r10 * dy, r01 * dx + r11 * dy, dz)
+            t, _ = ray_box(local, direction, (hx, hy, hz), t_min, normal=False)
             if self.box_valid is not None:
                 t = torch.where(self.box_valid, t, BIG)
             best = torch.minimum(best, t.amin(-1))
@@ -147,7 +150,8 @@ class UprightPrisms:
 
     def sdf(self, p: Tensor) -> Tensor:
         """(N, M) signed distance from points ``p`` (N, M, 3) to the nearest prism (inf for none); with
-        per-row stacks, row i's points meet row i's prisms only."""
+        per-row stacks, row i's points meet row i's prisms only. Shared stacks take points of any shape
+        (..., 3) and give (...)."""
         best = torch.full(p.shape[:-1], float("inf"), device=p.device, dtype=p.dtype)
         px, py, pz = (p[..., i, None] for i in range(3))  # (N, M, 1): the last axis: prisms
         if self.cyl is not None:
