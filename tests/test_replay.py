@@ -420,6 +420,30 @@ def test_uniform_sampler_draws_only_valid_items_evenly():
     assert chi_square(counts, probs) < chi_square_limit(5)
 
 
+@pytest.mark.parametrize("gap", [20, 2])
+def test_uniform_sampler_draws_below_its_bound_evenly_whether_most_or_few_draws_hit(gap):
+    # Slots from 40 up were never filled; every gap-th slot below is an episode start (no item). With
+    # gap 20 nearly every draw below the bound hits an item; with gap 2 half miss, and the sampler lists
+    # the items instead: both must give each item the same frequency, and nothing else any.
+    sampler = UniformSampler(64)
+    sampler.add(torch.arange(40), torch.arange(40) % gap != 0)
+    assert sampler.bound == 40
+    slots = np.arange(64)
+    live = (slots < 40) & (slots % gap != 0)
+    counts = frequencies(sampler, 40_000, 64)
+    assert chi_square(counts, live / live.sum()) < chi_square_limit(int(live.sum()) - 1)
+
+
+def test_uniform_sampler_keeps_its_bound_through_a_save_and_load():
+    sampler = UniformSampler(16)
+    sampler.add(torch.arange(6))
+    again = UniformSampler(16)
+    again.load_state_dict(sampler.state_dict())
+    assert again.bound >= 6 and UniformSampler(16).bound == 0
+    idx, _ = again.sample(500, torch.Generator().manual_seed(0))
+    assert idx.max() < 6 and set(idx.tolist()) == set(range(6))
+
+
 def test_importance_weights_match_the_formula_and_beta_anneals():
     sampler = PrioritizedSampler(32, alpha=0.6, beta0=0.4, beta_steps=10)
     sampler.add(torch.arange(30))

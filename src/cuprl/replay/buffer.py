@@ -501,9 +501,9 @@ class ReplayBuffer:
         """
         if not isinstance(batch_size, int) or batch_size < 1:
             raise ConfigError(f"batch_size={batch_size!r} must be an integer >= 1")
-        # Once it holds a transition it never holds none again (slots are only ever overwritten), so a
-        # sync-free buffer (CUDA, cuprl.host_reads) reads its count on the host only until then.
-        if not (self.sync_free and self._nonempty):
+        # Once it holds a transition it never holds none again (slots are only ever overwritten), so it
+        # counts them (a pass over the whole buffer; on CUDA a host read) only until then.
+        if not self._nonempty:
             if len(self) == 0:
                 raise ReplayError(
                     "the replay buffer holds no complete transition yet: add a reset and at least one step"

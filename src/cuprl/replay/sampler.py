@@ -99,6 +99,9 @@ class UniformSampler:
         self.device = torch.device(device)
         self.valid = torch.zeros(self.capacity, dtype=torch.bool, device=device)
         self.sync_free = avoids_host_reads(self.device)
+        # Every item lies below this slot (the storage fills slots from 0 up; CPU only: it reads the
+        # added indices on the host). Draws from [0, bound) that hit an item are uniform over the items.
+        self.bound = 0
 
     @staticmethod
     def bytes_needed(capacity: int) -> int:
@@ -110,6 +113,8 @@ class UniformSampler:
     def add(self, index: Tensor, mask: Tensor | None = None) -> None:
         """Make ``index[mask]`` (M,) new items; ``index[~mask]`` are emptied (an overwritten slot)."""
         self.valid[index] = True if mask is None else mask
+        if not self.sync_free and index.numel():
+            self.bound = max(self.bound, int(index.max()) + 1)
 
     def remove(self, index: Tensor, mask: Tensor | None = None) -> None:
         """Empty ``index[mask]`` (all of ``index`` without a mask); other items are left as they are."""
@@ -124,6 +129,11 @@ class UniformSampler:
         ``sync_free`` (CUDA, :mod:`cuprl.host_reads`): the j-th valid item for j uniform in [0, count),
         found by a binary search of the running count, instead of listing the valid items on the host
         (``nonzero``); the same distribution, other draws.
+
+        On the CPU: uniform slots below :attr:`bound`, those that hold an item kept (nearly all do: only
+        episode starts and unfilled slots do not), one round of ~1.25 B draws as a rule: O(B) instead
+        of listing every item (O(capacity), 3 ms per batch at 400 000). When too few hit, the items are
+        listed after all. Either way each draw is uniform over the items, independently.
         """
         if self.sync_free:
             running = self.valid.cumsum(0)  # (capacity,) int64: valid items up to and including each slot
@@ -131,9 +141,16 @@ class UniformSampler:
             j = torch.minimum((u * running[-1]).long(), running[-1] - 1)  # in [0, count)
             index = torch.searchsorted(running, j + 1)  # the first slot whose running count reaches j + 1
             return index, torch.ones(batch_size, dtype=torch.float32, device=self.device)
+        ones = torch.ones(batch_size, dtype=torch.float32, device=self.device)
+        if self.bound > 0:
+            draws = batch_size + batch_size // 4 + 8
+            slot = torch.randint(self.bound, (draws,), generator=generator, device=self.device)
+            hits = slot[self.valid[slot]]
+            if hits.numel() >= batch_size:
+                return hits[:batch_size], ones
         items = self.valid.nonzero().squeeze(1)
         pick = torch.randint(items.numel(), (batch_size,), generator=generator, device=self.device)
-        return items[pick], torch.ones(batch_size, dtype=torch.float32, device=self.device)
+        return items[pick], ones
 
     def update_priorities(self, index: Tensor, td_abs: Tensor, keep: Tensor | None = None) -> None:
         """No-op: uniform replay has no priorities (kept so the two samplers are interchangeable)."""
@@ -143,6 +160,7 @@ class UniformSampler:
 
     def load_state_dict(self, state: dict[str, Tensor]) -> None:
         _load_into(self.valid, state, "valid", "uniform sampler")
+        self.bound = self.capacity if self.valid.any() else 0
 
 
 class PrioritizedSampler:
