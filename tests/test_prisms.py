@@ -52,9 +52,22 @@ def test_row_distances_are_each_worlds_own(seed):
     geometries = [SceneGeometry.from_world(w) for w in worlds]
     rows = RowGeometry(geometries)
     p = points(len(worlds), 40, seed)
-    expected = torch.stack([g.sdf(p[i]) for i, g in enumerate(geometries)])
+    each = [torch.minimum(g.obstacle_sdf_each(p[i]), g.wall_sdf(p[i])) for i, g in enumerate(geometries)]
+    expected = torch.stack(each)  # the per-primitive search
     torch.testing.assert_close(rows.sdf(p), expected, rtol=0, atol=1e-5)
     torch.testing.assert_close(rows.sdf(p[:, 0]), expected[:, 0], rtol=0, atol=1e-5)  # (N, 3) points
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32))
+def test_a_scene_of_upright_prisms_gives_the_per_primitive_distances_to_the_bit(seed):
+    # SceneGeometry.obstacle_sdf takes such a scene through its stacks: the same numbers as one
+    # primitive at a time, so that no seeded run changes; points of any leading shape, float32 and 64.
+    p = points(3, 40, seed)
+    for world in scenes(seed):
+        geometry = SceneGeometry.from_world(world)
+        for q in (p, p[0], p.double()):
+            assert torch.equal(geometry.obstacle_sdf(q), geometry.obstacle_sdf_each(q))
 
 
 @settings(max_examples=10, deadline=None)

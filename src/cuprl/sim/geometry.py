@@ -305,8 +305,10 @@ class SceneGeometry:
 
             self._upright[where] = UprightPrisms.of(self, p.device, p.dtype) if self.primitives else None
         prisms = self._upright[where]
-        if prisms is not None:
-            return prisms.sdf(p)
+        return self.obstacle_sdf_each(p) if prisms is None else prisms.sdf(p)
+
+    def obstacle_sdf_each(self, p: Tensor) -> Tensor:
+        """:meth:`obstacle_sdf` one primitive at a time, for any scene."""
         pw = p.unbind(-1)
         best = torch.full(p.shape[:-1], float("inf"), device=p.device, dtype=p.dtype)
         for prim in self.primitives:
