@@ -25,7 +25,7 @@
 #         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
 #         teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2
 #         teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox
-#         teacher_layouts_avg3k_replay400k_vel_boxes_prox (issue 12); report
+#         teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -54,7 +54,7 @@ ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox"
-ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_prox report"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -633,6 +633,17 @@ teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox() {
     layout_teachers teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox 12 both "${REPLAY400K[@]}" \
         --set env.task.pose=paper_vel --set env.layouts.box_fraction=0.6 --set env.layouts.per_env=true \
         --set env.task.proximity_penalty=0.05
+}
+
+# the preset cpu-layouts (session 19: the recipe of ..._perenv_prox, which it builds to the last config.json
+# leaf) trained with the package's current code: best and last on pool4 and pool4-test
+cpu_layouts() {
+    for seed in $SEEDS; do
+        local run="$OUT/cpu_layouts/seed$seed"
+        [ -f "$run/checkpoint.pt" ] || "$CUPRL" train --algo sac --world pool4 --preset cpu-layouts \
+            --steps 320000 --seed "$seed" --device cpu --threads 1 --no-progress --out "$run"
+        evaluate_layout_teacher "$run"
+    done
 }
 
 # the proximity cost without per-env layouts (the 16 envs share one layout, as in ..._vel_boxes): which of
