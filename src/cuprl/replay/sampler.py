@@ -131,9 +131,10 @@ class UniformSampler:
         (``nonzero``); the same distribution, other draws.
 
         On the CPU: uniform slots below :attr:`bound`, those that hold an item kept (nearly all do: only
-        episode starts and unfilled slots do not), one round of ~1.25 B draws as a rule: O(B) instead
-        of listing every item (O(capacity), 3 ms per batch at 400 000). When too few hit, the items are
-        listed after all. Either way each draw is uniform over the items, independently.
+        episode starts and unfilled slots do not), one round of ~1.25 B draws as a rule: O(B) instead of
+        listing every item (O(capacity): ~1.7 ms a batch at 400 000 on a 2-core CPU, docs/benchmarks.md,
+        session 19). When too few hit, the items are listed after all. Either way each draw is uniform
+        over the items, independently.
         """
         if self.sync_free:
             running = self.valid.cumsum(0)  # (capacity,) int64: valid items up to and including each slot
