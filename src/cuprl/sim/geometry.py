@@ -169,10 +169,10 @@ def ray_cylinder(
     big = torch.full_like(t_side, BIG)
     t_side = torch.where(side_ok, t_side, big)
     t_cap = torch.where(cap_ok, t_cap, big)
-    on_side = t_side <= t_cap
     t = torch.minimum(t_side, t_cap)
     if not normal:
         return t, None
+    on_side = t_side <= t_cap
     inv_r = 1.0 / radius
     zero = torch.zeros_like(t)
     return t, (
