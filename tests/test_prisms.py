@@ -18,7 +18,7 @@ from cuprl.envs.config import EnvConfig
 from cuprl.errors import ConfigError
 from cuprl.sim.geometry import SceneGeometry
 from cuprl.sim.layouts import LayoutConfig, random_layout
-from cuprl.sim.prisms import RowGeometry
+from cuprl.sim.prisms import RowGeometry, UprightScene, distance_geometry
 from cuprl.sim.range_sensor import RangeSensor, RangeSensorConfig
 from cuprl.sim.simulator import SimConfig, Simulator
 from cuprl.sim.world import Box, Sphere, load_world
@@ -52,22 +52,26 @@ def test_row_distances_are_each_worlds_own(seed):
     geometries = [SceneGeometry.from_world(w) for w in worlds]
     rows = RowGeometry(geometries)
     p = points(len(worlds), 40, seed)
-    each = [torch.minimum(g.obstacle_sdf_each(p[i]), g.wall_sdf(p[i])) for i, g in enumerate(geometries)]
-    expected = torch.stack(each)  # the per-primitive search
+    expected = torch.stack([g.sdf(p[i]) for i, g in enumerate(geometries)])  # the per-primitive search
     torch.testing.assert_close(rows.sdf(p), expected, rtol=0, atol=1e-5)
     torch.testing.assert_close(rows.sdf(p[:, 0]), expected[:, 0], rtol=0, atol=1e-5)  # (N, 3) points
 
 
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 2**32))
-def test_a_scene_of_upright_prisms_gives_the_per_primitive_distances_to_the_bit(seed):
-    # SceneGeometry.obstacle_sdf takes such a scene through its stacks: the same numbers as one
-    # primitive at a time, so that no seeded run changes; points of any leading shape, float32 and 64.
+def test_a_shared_world_of_upright_prisms_gives_the_per_primitive_distances_to_the_bit(seed):
+    # The simulator asks an UprightScene for a shared world's distances: the same numbers as the scene's
+    # loop over its primitives, so that no seeded run changes; points of any leading shape (float64
+    # goes to the loop). A world with a sphere keeps the scene itself.
     p = points(3, 40, seed)
     for world in scenes(seed):
         geometry = SceneGeometry.from_world(world)
+        distances = distance_geometry(geometry)
+        assert isinstance(distances, UprightScene)
         for q in (p, p[0], p.double()):
-            assert torch.equal(geometry.obstacle_sdf(q), geometry.obstacle_sdf_each(q))
+            assert torch.equal(distances.sdf(q), geometry.sdf(q))
+    sphere = dataclasses.replace(POOL4, obstacles=(*POOL4.obstacles, Sphere((2.0, 2.0, 1.0), 0.5, "ball")))
+    assert isinstance(distance_geometry(SceneGeometry.from_world(sphere)), SceneGeometry)
 
 
 @settings(max_examples=10, deadline=None)

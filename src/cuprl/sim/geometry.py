@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import torch
@@ -261,7 +260,6 @@ class SceneGeometry:
         self.half_width_m = float(half_width_m)
         self.floor_z_m = float(floor_z_m)
         self.wall_top_z_m = float(wall_top_z_m)
-        self._upright: dict[tuple, Any] = {}  # (device, dtype) -> UprightPrisms, or None: not upright
 
     @property
     def num_obstacles(self) -> int:
@@ -293,22 +291,9 @@ class SceneGeometry:
 
     # ------------------------------------------------------------------ signed distance
     def obstacle_sdf(self, p: Tensor) -> Tensor:
-        """Signed distance (...) from world points (..., 3) to the nearest obstacle surface (inf if none).
-
-        A scene of upright prisms (every shipped world but the mazes) meets all its obstacles of a kind
-        in one tensor operation (:class:`~cuprl.sim.prisms.UprightPrisms`, the same distances to the
-        bit); other scenes take one primitive at a time.
-        """
-        where = (p.device, p.dtype)
-        if where not in self._upright:
-            from cuprl.sim.prisms import UprightPrisms  # it builds on this module
-
-            self._upright[where] = UprightPrisms.of(self, p.device, p.dtype) if self.primitives else None
-        prisms = self._upright[where]
-        return self.obstacle_sdf_each(p) if prisms is None else prisms.sdf(p)
-
-    def obstacle_sdf_each(self, p: Tensor) -> Tensor:
-        """:meth:`obstacle_sdf` one primitive at a time, for any scene."""
+        """Signed distance (...) from world points (..., 3) to the nearest obstacle surface (inf if none),
+        one primitive at a time (the simulator asks :class:`~cuprl.sim.prisms.UprightScene` instead
+        where every obstacle is an upright prism)."""
         pw = p.unbind(-1)
         best = torch.full(p.shape[:-1], float("inf"), device=p.device, dtype=p.dtype)
         for prim in self.primitives:

@@ -10,7 +10,8 @@ prism of a kind in one tensor operation instead of one primitive at a time
 the primitives' own (:mod:`cuprl.sim.geometry`), so both paths agree to float rounding (tests).
 
 The stacks are either shared by every env (shape (P,)) or one per env row (shape (N, 1, P), padded to
-the row with the most prisms of a kind, the padding masked out). :class:`RowGeometry` is the geometry of
+the row with the most prisms of a kind, the padding masked out). Shared, they answer the distance
+queries of a batch that flies one world (:class:`UprightScene`). :class:`RowGeometry` is the geometry of
 the second kind: N worlds in one arena, which lets each env of a camera-off batch fly a random layout
 of its own (``env.layouts.per_env``) instead of all N sharing one. The renderer packs one world per
 batch, so a batch with the camera on keeps one world.
@@ -70,9 +71,7 @@ class UprightPrisms:
     box_valid: Tensor | None = None
 
     @classmethod
-    def of(
-        cls, geometry: SceneGeometry, device: torch.device | str, dtype: torch.dtype = torch.float32
-    ) -> UprightPrisms | None:
+    def of(cls, geometry: SceneGeometry, device: torch.device | str) -> UprightPrisms | None:
         """One scene's stacks, shared by every ray and point; None when some obstacle is not upright."""
         columns = _columns(geometry)
         if columns is None:
@@ -80,7 +79,9 @@ class UprightPrisms:
 
         def stack(rows):
             return (
-                tuple(torch.tensor(col, dtype=dtype, device=device) for col in zip(*rows)) if rows else None
+                tuple(torch.tensor(col, dtype=torch.float32, device=device) for col in zip(*rows))
+                if rows
+                else None
             )
 
         return cls(stack(columns[0]), stack(columns[1]))
@@ -169,6 +170,45 @@ class UprightPrisms:
         return best
 
 
+class UprightScene:
+    """One world of upright prisms for the distance queries of a batch that shares it: :meth:`sdf`
+    meets every obstacle of a kind in one tensor operation instead of
+    :meth:`SceneGeometry.sdf <cuprl.sim.geometry.SceneGeometry.sdf>`'s loop over them, with the same
+    distances to the bit (the same float32 arithmetic; tests). Make one with :func:`distance_geometry`.
+
+    Args:
+        scene: the world's geometry, every obstacle an upright prism.
+        device: where the stacks live.
+    """
+
+    def __init__(self, scene: SceneGeometry, device: torch.device | str = "cpu") -> None:
+        prisms = UprightPrisms.of(scene, device)
+        if prisms is None:
+            raise ConfigError("UprightScene: the world has an obstacle that is not an upright prism")
+        self.scene, self.prisms = scene, prisms
+        self.half_width_m, self.floor_z_m, self.wall_top_z_m = (
+            scene.half_width_m,
+            scene.floor_z_m,
+            scene.wall_top_z_m,
+        )
+
+    def sdf(self, p: Tensor) -> Tensor:
+        """:meth:`SceneGeometry.sdf <cuprl.sim.geometry.SceneGeometry.sdf>` (...) of float32 points
+        (..., 3); other dtypes go to the scene's loop."""
+        if p.dtype != torch.float32:
+            return self.scene.sdf(p)
+        return torch.minimum(self.prisms.sdf(p), self.scene.wall_sdf(p))
+
+
+def distance_geometry(
+    scene: SceneGeometry, device: torch.device | str = "cpu"
+) -> UprightScene | SceneGeometry:
+    """What answers a shared world's distance queries (``sdf``, ``half_width_m``): an
+    :class:`UprightScene` where every obstacle is an upright prism (every shipped world but the mazes),
+    else the scene itself."""
+    return scene if _columns(scene) is None else UprightScene(scene, device)
+
+
 class RowGeometry:
     """N worlds of upright prisms in one arena, world i for env row i (module docstring).
 
@@ -211,4 +251,4 @@ class RowGeometry:
         return self._arena.walls_and_floor(o, d)
 
 
-__all__ = ["RowGeometry", "UprightPrisms"]
+__all__ = ["RowGeometry", "UprightPrisms", "UprightScene", "distance_geometry"]

@@ -28,7 +28,7 @@ from cuprl.sim.camera import Camera, CameraConfig, Frames, encode_depth
 from cuprl.sim.dynamics import BodyState, DynamicsConfig
 from cuprl.sim.geometry import SceneGeometry
 from cuprl.sim.layouts import LayoutConfig
-from cuprl.sim.prisms import RowGeometry
+from cuprl.sim.prisms import RowGeometry, UprightScene, distance_geometry
 from cuprl.sim.randomization import Appearance, RandomizationConfig, add_camera_noise, sample_appearance
 from cuprl.sim.range_sensor import RangeSensor, RangeSensorConfig
 from cuprl.sim.stereo import StereoConfig, StereoDepth
@@ -263,6 +263,11 @@ class Simulator:
         self.camera = Camera.for_world(world, cam_cfg, self.device, compile=cfg.compile)
         self.stereo = StereoDepth(world, cfg.camera, cfg.stereo, self.device, cfg.compile) if stereo else None
         self.geometry = self.camera.geometry
+        # What answers the distance queries (clearance, collisions, start and goal draws): the scene, or
+        # its stacked prisms where every obstacle is an upright one (the same distances, fewer ops).
+        self.distances: SceneGeometry | UprightScene | RowGeometry = distance_geometry(
+            self.geometry, self.device
+        )
         # The camera object is built even when it is off: it holds the water and materials that the
         # per-episode appearance (kept in the state) is drawn from; building it renders nothing.
         self.range_sensor = (
@@ -296,7 +301,9 @@ class Simulator:
         for world in worlds[1:]:
             self._check_limits(world)
         self.worlds = worlds
-        self.geometry = RowGeometry([SceneGeometry.from_world(w) for w in worlds], self.device)
+        self.geometry = self.distances = RowGeometry(
+            [SceneGeometry.from_world(w) for w in worlds], self.device
+        )
         self.range_sensor = (
             RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
         )
@@ -417,7 +424,7 @@ class Simulator:
         body = self._physics(body=state.body, command=command, noise=noise)
 
         dist = task.distance(body.pos, state.goal)
-        clearance = self.geometry.sdf(body.pos)
+        clearance = self.distances.sdf(body.pos)
         crashed = task.collided(cfg.task, body.pos, clearance)
         arrived = (dist < cfg.task.arrive_radius_m) & ~crashed
         reward = task.reward(cfg.task, state.prev_dist, dist, arrived, crashed, body.pos[:, 2], clearance)
@@ -507,7 +514,7 @@ class Simulator:
             truncated=false,
             event=torch.zeros(n, dtype=torch.int64, device=self.device),
             distance=task.distance(body.pos, state.goal) if known is None else known[0],
-            clearance=self.geometry.sdf(body.pos) if known is None else known[1],
+            clearance=self.distances.sdf(body.pos) if known is None else known[1],
             reset=reset,
         )
 
@@ -556,13 +563,13 @@ class Simulator:
                 torch.where(transition, cfg.transition_start_z_m[1], hi),
             )
             start = task.sample_positions(
-                cfg, self.geometry, rng.derive_key(seed, episode, rng.START), start_in_water, z_range=start_z
+                cfg, self.distances, rng.derive_key(seed, episode, rng.START), start_in_water, z_range=start_z
             )
             yaw_u = rng.uniform(rng.derive_key(seed, episode, rng.START, 1), 1)[:, 0]
             yaw = (2.0 * yaw_u - 1.0) * math.pi
             goal = task.sample_positions(
                 cfg,
-                self.geometry,
+                self.distances,
                 rng.derive_key(seed, episode, rng.GOAL, 0),
                 ~start_in_water,
                 away_from=start,
@@ -598,7 +605,7 @@ class Simulator:
         goal_in_water = state.goal[:, 2] >= 0  # the next goal is in the other medium
         key = rng.derive_key(state.seed, state.episode, rng.GOAL, state.goals)
         goal = task.sample_positions(
-            self.cfg.task, self.geometry, key, goal_in_water, away_from=state.body.pos
+            self.cfg.task, self.distances, key, goal_in_water, away_from=state.body.pos
         )
         respawned = dataclasses.replace(
             state, goal=goal, prev_dist=task.distance(state.body.pos, goal), goals=state.goals + 1
