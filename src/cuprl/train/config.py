@@ -538,8 +538,8 @@ PRESETS["cpu-layouts"] = _merge(
         # The state agent that flies layouts it never saw (pool4-test), found over 24 recipes on the
         # 2-core CPU (docs/results.md, "A layout per env and a cost near obstacles"): trained 320 000
         # steps on pool4, its last checkpoint reached 200 of 200 in both scenarios of pool4 and of
-        # pool4-test for 6 seeds of 6 at session 18's code, and solved pool4-test for 4 of 6 at session
-        # 19's (pool4: 100 % for all; ~21 min a run, three runs beside each other on the 2 cores).
+        # pool4-test for 6 seeds of 6 at session 18's code, and solved pool4-test for 7 of 9 at session
+        # 19's (pool4: 100 % for all; ~18-21 min a run, three runs beside each other on the 2 cores).
         "env": {
             "task": {
                 "pose": "paper_vel",  # the pose vector with the body velocity (a stall shows)
