@@ -80,12 +80,12 @@ SHIFT=(--set agent.augment=shift --set agent.shift_px=2)
 # step not overlapped): every image group ran with it and keeps it (a group's own --set comes after).
 IMAGE_R4=(--set schedule.update_ratio=0.25 --set schedule.overlap_env_step=false)
 
-train() {  # algo world name seed steps [--set ...]
+train() {  # algo world name seed steps [--set ...]; PRESET=name another preset than cpu
     local algo=$1 world=$2 name=$3 seed=$4 steps=$5 pinned=()
     shift 5
     [ -f "$OUT/$name/seed$seed/checkpoint.pt" ] && return 0
     [ "$algo" != sac ] && pinned=("${IMAGE_R4[@]}")
-    "$CUPRL" train --algo "$algo" --world "$world" --preset cpu --steps "$steps" --seed "$seed" \
+    "$CUPRL" train --algo "$algo" --world "$world" --preset "${PRESET:-cpu}" --steps "$steps" --seed "$seed" \
         --device cpu --threads 1 --no-progress --out "$OUT/$name/seed$seed" "${pinned[@]}" "$@"
 }
 
@@ -639,10 +639,8 @@ teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox() {
 # leaf) trained with the package's current code: best and last on pool4 and pool4-test
 cpu_layouts() {
     for seed in $SEEDS; do
-        local run="$OUT/cpu_layouts/seed$seed"
-        [ -f "$run/checkpoint.pt" ] || "$CUPRL" train --algo sac --world pool4 --preset cpu-layouts \
-            --steps 320000 --seed "$seed" --device cpu --threads 1 --no-progress --out "$run"
-        evaluate_layout_teacher "$run"
+        PRESET=cpu-layouts train sac pool4 cpu_layouts "$seed" 320000
+        evaluate_layout_teacher "$OUT/cpu_layouts/seed$seed"
     done
 }
 
