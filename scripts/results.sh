@@ -25,7 +25,7 @@
 #         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
 #         teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2
 #         teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox
-#         teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts (issue 12); report
+#         teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts cpu_layouts_480k (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -54,7 +54,7 @@ ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox"
-ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts report"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts cpu_layouts_480k report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -641,6 +641,24 @@ cpu_layouts() {
     for seed in $SEEDS; do
         PRESET=cpu-layouts train sac pool4 cpu_layouts "$seed" 320000
         evaluate_layout_teacher "$OUT/cpu_layouts/seed$seed"
+    done
+}
+
+# the preset cpu-layouts trained on to 480 000 steps: each cpu_layouts run (trained here first if missing) copied
+# at its 320 000-step checkpoint with its replay, resumed to 480 000 (best.pt stays the best over all 480 000),
+# then best and last evaluated on pool4 and pool4-test: do the seeds that miss pool4-test at 320 000 recover?
+cpu_layouts_480k() {
+    local name=cpu_layouts_480k seed
+    for seed in $SEEDS; do
+        local run="$OUT/$name/seed$seed" src="$OUT/cpu_layouts/seed$seed"
+        if [ ! -f "$run/checkpoint.pt" ]; then
+            PRESET=cpu-layouts train sac pool4 cpu_layouts "$seed" 320000
+            mkdir -p "$run" && cp "$src"/{config.json,metrics.csv,checkpoint.pt,best.pt,replay.pt} "$run"/
+        fi
+        if [ "$(tail -n 1 "$run/metrics.csv" | cut -d, -f1)" != 480000 ]; then
+            "$CUPRL" train --resume "$run" --steps 480000 --threads 1 --no-progress
+        fi
+        evaluate_layout_teacher "$run"
     done
 }
 
