@@ -328,6 +328,18 @@ def test_tensor_path_matches_the_numpy_api_and_the_simulator(make_vec):
         assert torch.equal(obs_t.rgb_frame, res.frames.rgb) and torch.equal(obs_t.pose, res.pose)
 
 
+def test_step_tensor_without_info_steps_the_same_and_returns_an_empty_info(make_vec):
+    with_info, without = make_vec(2).unwrapped, make_vec(2).unwrapped
+    with_info.reset_tensor(seed=1), without.reset_tensor(seed=1)
+    for a in actions(3, 2, seed=2):
+        *out_a, info_a = with_info.step_tensor(torch.as_tensor(a))
+        *out_b, info_b = without.step_tensor(torch.as_tensor(a), info=False)
+        assert "position" in info_a and info_b == {}
+        assert torch.equal(out_a[0].pose, out_b[0].pose) and torch.equal(out_a[0].rgb, out_b[0].rgb)
+        for x, y in zip(out_a[1:], out_b[1:]):
+            assert torch.equal(x, y)
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 def test_cuda_vector_env_matches_cpu():
     kwargs = dict(num_envs=3, world="pool4", image_size=32)

@@ -628,11 +628,24 @@ def test_bytes_per_transition_stores_each_frame_once():
     steps=st.integers(2, 40),
     p_end=st.sampled_from([0.0, 0.15, 0.4]),
     seed=st.integers(0, 2**16),
+    frames=st.booleans(),
 )
-def test_n_step_returns_equal_the_naive_sum_over_the_episode(num_envs, k, n_step, extra, steps, p_end, seed):
+def test_n_step_returns_equal_the_naive_sum_over_the_episode(
+    num_envs, k, n_step, extra, steps, p_end, seed, frames
+):
+    """``frames=False``: a state agent's replay (no images stored) takes its own path to the slots."""
     gamma = 0.9
     c = k + extra
-    buffer = make(c * num_envs, num_envs, frame_stack=k, n_step=n_step, discount=gamma, prioritized=False)
+    buffer = make(
+        c * num_envs,
+        num_envs,
+        frame_stack=k,
+        n_step=n_step,
+        discount=gamma,
+        prioritized=False,
+        store_rgb=frames,
+        store_depth=frames,
+    )
     naive = run(buffer, steps, seed, p_term=p_end, p_trunc=p_end)
     idx = valid_indices(buffer)
     if not idx.numel():
@@ -655,9 +668,12 @@ def test_n_step_returns_equal_the_naive_sum_over_the_episode(num_envs, k, n_step
         assert bool(batch.truncated[row]) == last.truncated
         np.testing.assert_array_equal(batch.pose[row].numpy(), first.pose)
         np.testing.assert_array_equal(batch.next_pose[row].numpy(), last.next_pose)
-        np.testing.assert_array_equal(batch.rgb[row].numpy(), first.rgb)
-        np.testing.assert_array_equal(batch.next_rgb[row].numpy(), last.next_rgb)
-        np.testing.assert_array_equal(batch.next_depth[row].numpy(), last.next_depth)
+        if frames:
+            np.testing.assert_array_equal(batch.rgb[row].numpy(), first.rgb)
+            np.testing.assert_array_equal(batch.next_rgb[row].numpy(), last.next_rgb)
+            np.testing.assert_array_equal(batch.next_depth[row].numpy(), last.next_depth)
+        else:
+            assert batch.rgb_frames is None and batch.depth_frames is None
 
 
 def test_one_step_batches_carry_no_discount():

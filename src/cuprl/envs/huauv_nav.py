@@ -305,9 +305,12 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
         return self._record(res), self._info(res)
 
     def step_tensor(
-        self, actions: Tensor | np.ndarray
+        self, actions: Tensor | np.ndarray, info: bool = True
     ) -> tuple[TensorObs, Tensor, Tensor, Tensor, dict[str, Any]]:
-        """Step every env; rows that ended last step are reset instead (their action is ignored)."""
+        """Step every env; rows that ended last step are reset instead (their action is ignored).
+
+        ``info=False`` returns an empty info dict: no host copies of the state (the training loop).
+        """
         if self._state is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         actions = torch.as_tensor(actions, dtype=torch.float32, device=self.device)
@@ -320,7 +323,7 @@ class HUAUVNavVectorEnv(gymnasium.vector.VectorEnv):
                 res = self._count_layout_step(res)
         ended = res.terminated | res.truncated
         self._needs_reset = ended if self.autoreset else torch.zeros_like(ended)
-        return self._record(res), res.reward, res.terminated, res.truncated, self._info(res)
+        return self._record(res), res.reward, res.terminated, res.truncated, self._info(res) if info else {}
 
     def reseed_rows(self, mask: Tensor | np.ndarray, seeds: Tensor | np.ndarray) -> None:
         """Restart the rows in ``mask`` (N,) bool as fresh envs seeded ``seeds`` (N,) int64 (others ignored).

@@ -529,17 +529,20 @@ class ReplayBuffer:
     def _batch(self, indices: Tensor, weights: Tensor, out: ReplayBatch | None) -> ReplayBatch:
         st, n = self.storage, self.num_envs
         pos, env = indices // n, indices % n
-        positions = st.frame_positions(pos, env)
-        prev = positions[:, -2]
+        prev = (pos - 1) % st.capacity_per_env  # the observation's slot, just before the next one's
         reward, end, discount = st.reward[pos, env], pos, None
         if self.cfg.n_step > 1:
             reward, end, discount = self._n_step(pos, env)
-            k = st.frame_stack
-            positions = torch.cat([positions[:, :k], st.frame_positions(end, env)[:, 1:]], dim=1)
-        out_rgb = out_depth = None
-        if out is not None and out.indices.numel() == indices.numel():
-            out_rgb, out_depth = out.rgb_frames, out.depth_frames
-        rgb, depth = st.gather_frames(positions, env, out_rgb, out_depth)
+        rgb = depth = None
+        if st.rgb is not None or st.depth is not None:  # a state replay has no frame stacks to walk
+            positions = st.frame_positions(pos, env)
+            if self.cfg.n_step > 1:
+                k = st.frame_stack
+                positions = torch.cat([positions[:, :k], st.frame_positions(end, env)[:, 1:]], dim=1)
+            out_rgb = out_depth = None
+            if out is not None and out.indices.numel() == indices.numel():
+                out_rgb, out_depth = out.rgb_frames, out.depth_frames
+            rgb, depth = st.gather_frames(positions, env, out_rgb, out_depth)
         ranges = st.ranges
         return ReplayBatch(
             rgb_frames=rgb,

@@ -12,6 +12,9 @@ Two workers with one interface, :meth:`step_async` then :meth:`step_wait`:
   and seeds, so a run steps the same envs in the same order as with the thread: the results are the
   same.
 
+Both step the envs with ``info=False`` (the training loop reads no info dict, so none is built: no
+host copies of the state per step) and return an empty one.
+
 Errors in the process come back as :class:`EnvProcessError` with the process's traceback; a process
 that dies is reported with its exit code.
 """
@@ -71,7 +74,7 @@ class ThreadedEnv:
     def step_async(self, action: Tensor) -> None:
         if self._executor is None:
             self._executor = ThreadPoolExecutor(1, "cuprl-env")
-        self._pending = self._executor.submit(self.env.step_tensor, action)
+        self._pending = self._executor.submit(self.env.step_tensor, action, info=False)
 
     def step_wait(self) -> tuple:
         pending, self._pending = self._pending, None
@@ -133,7 +136,8 @@ class EnvProcess:
         obs, reward, terminated, truncated = self._receive("step")
         return _tensor_obs(obs), *map(torch.from_numpy, (reward, terminated, truncated)), {}
 
-    def step_tensor(self, action: Tensor) -> tuple:
+    def step_tensor(self, action: Tensor, info: bool = False) -> tuple:
+        """As the env's, always with an empty info dict (``info`` is accepted and ignored)."""
         self.step_async(action)
         return self.step_wait()
 
@@ -200,7 +204,7 @@ def _serve(fd: int) -> None:
                 obs, _ = env.reset_tensor(seed=arg)
                 reply = _obs_arrays(obs)
             else:
-                obs, reward, terminated, truncated, _ = env.step_tensor(torch.from_numpy(arg))
+                obs, reward, terminated, truncated, _ = env.step_tensor(torch.from_numpy(arg), info=False)
                 reply = (_obs_arrays(obs), reward.numpy(), terminated.numpy(), truncated.numpy())
             conn.send(("ok", reply))
         except BaseException:

@@ -232,7 +232,7 @@ class _Run:
                     obs, reward, terminated, truncated, _ = self.env.step_wait()
             else:
                 with t("env_step"):
-                    obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
+                    obs, reward, terminated, truncated, _ = self.env.step_tensor(action, info=False)
             with t("replay_add"):
                 self.replay.add(obs, action, reward, terminated, truncated)
                 self.episodes.track(reward, terminated, truncated)
@@ -265,7 +265,7 @@ class _Run:
         if not restored:
             for _ in range(math.ceil(s.update_after_steps / s.num_envs)):
                 action = self._random_action()
-                obs, reward, terminated, truncated, _ = self.env.step_tensor(action)
+                obs, reward, terminated, truncated, _ = self.env.step_tensor(action, info=False)
                 self.replay.add(obs, action, reward, terminated, truncated)
                 refill += s.num_envs
         replay = "restored" if restored else f"refilled with {refill} random-action transitions"
