@@ -499,7 +499,13 @@ class Agent:
         out["train/target_q_mean"] = target_q.mean()
         out["train/td_abs_mean"] = td_abs.mean()
         out["train/alpha"] = self.alpha
-        values = torch.stack([v.detach().reshape(()).float() for v in out.values()])
+        with torch.no_grad():  # one stack, no detach per metric (each is a 0-d float32 as a rule)
+            values = torch.stack(
+                [
+                    v if v.dim() == 0 and v.dtype == torch.float32 else v.reshape(()).float()
+                    for v in out.values()
+                ]
+            )
         return dict(zip(out, values.tolist() if sync else values.unbind())), td_abs  # tolist: one sync
 
     def _privileged(self, batch: Any) -> tuple[Tensor | None, Tensor | None]:
