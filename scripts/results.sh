@@ -25,7 +25,8 @@
 #         teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step
 #         teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2
 #         teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox
-#         teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts cpu_layouts_480k (issue 12); report
+#         teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts cpu_layouts_480k
+#         cpu_layouts_480k_fresh (issue 12); report
 # SEEDS="0 1" runs only those seeds of the groups that read it (the layout groups), e.g. one per core;
 # TEACHER_SEED=2 picks the teacher of distill_margin_pool4, TEACHER_GROUP=teacher_layouts_margin_b the teacher
 # group of the margin students (the groups distill_margin_b_* set it);
@@ -54,7 +55,7 @@ ALL+=" distill_margin_b_shift_r16o_pool4 cuprl_empty_r16o"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes08 teacher_layouts_avg3k_replay400k_vel_boxes_step"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_envs4 teacher_layouts_avg3k_replay400k_vel_boxes_envs2"
 ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_perenv teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox"
-ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts cpu_layouts_480k report"
+ALL+=" teacher_layouts_avg3k_replay400k_vel_boxes_prox cpu_layouts cpu_layouts_480k cpu_layouts_480k_fresh report"
 GROUPS_TO_RUN=("${@:-$ALL}")
 CUPRL=.venv/bin/cuprl
 EVERY=(--set schedule.eval_every_steps=16000 --set schedule.log_every_steps=1600
@@ -659,6 +660,16 @@ cpu_layouts_480k() {
             "$CUPRL" train --resume "$run" --steps 480000 --threads 1 --no-progress
         fi
         evaluate_layout_teacher "$run"
+    done
+}
+
+# the preset cpu-layouts trained for 480 000 steps from the start (PER's beta then anneals over 480 000 steps;
+# in the resumed runs of cpu_layouts_480k it reached 1 at 320 000, fell back to 0.8 and rose again)
+cpu_layouts_480k_fresh() {
+    local seed
+    for seed in $SEEDS; do
+        PRESET=cpu-layouts train sac pool4 cpu_layouts_480k_fresh "$seed" 480000
+        evaluate_layout_teacher "$OUT/cpu_layouts_480k_fresh/seed$seed"
     done
 }
 
