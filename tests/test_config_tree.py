@@ -69,14 +69,20 @@ def test_the_cpu_preset_gives_the_state_agent_its_own_batch_and_update_ratio():
     assert "tiny" not in STATE_PRESETS and make_config("tiny", algo="sac").agent.batch_size == 64
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_the_cpu_layouts_preset_is_the_measured_recipe(seed):
-    """``--preset cpu-layouts`` builds exactly the config of the six runs docs/results.md reports (the
-    per-env layout teachers with the proximity cost), whose last checkpoints solved pool4-test."""
-    runs = Path(__file__).parents[1] / "docs/results/runs"
-    path = runs / "teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox" / f"seed{seed}/config.json"
+MEASURED_LAYOUT_RUNS = [
+    *(("teacher_layouts_avg3k_replay400k_vel_boxes_perenv_prox", 320_000, seed) for seed in range(6)),
+    *(("cpu_layouts_480k_fresh", 480_000, seed) for seed in range(6)),
+]
+
+
+@pytest.mark.parametrize("group, steps, seed", MEASURED_LAYOUT_RUNS)
+def test_the_cpu_layouts_preset_is_the_measured_recipe(group, steps, seed):
+    """``--preset cpu-layouts`` builds exactly the config of the runs docs/results.md reports: the six
+    per-env layout teachers with the proximity cost (320 000 steps), whose last checkpoints solved
+    pool4-test, and the preset's own six runs of 480 000 steps."""
+    path = Path(__file__).parents[1] / "docs/results/runs" / group / f"seed{seed}/config.json"
     measured = config_from_dict(json.loads(path.read_text()))
-    cfg = make_config("cpu-layouts", algo="sac", world="pool4", steps=320_000, seed=seed, device="cpu")
+    cfg = make_config("cpu-layouts", algo="sac", world="pool4", steps=steps, seed=seed, device="cpu")
     assert differences(measured, cfg) == []
     assert cfg.env.layouts.per_env and cfg.env.task.proximity_penalty == 0.05
 

@@ -57,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="paper (default: SPEC settings, 100 px, kinematic dynamics), cpu (the recipe that learns on "
         "a 2-core CPU: 32 px, 16 envs, 3-step returns, one update per 16 env steps), cpu-layouts (sac "
         "only: cpu trained on random obstacle layouts, each env its own, with a cost near obstacles; "
-        "320 000 steps fly pool4-test) or tiny (tests); see cuprl.train.config.PRESETS and "
+        "480 000 steps fly pool4-test) or tiny (tests); see cuprl.train.config.PRESETS and "
         "docs/results.md",
     )
     add_set(

@@ -539,7 +539,9 @@ PRESETS["cpu-layouts"] = _merge(
         # 2-core CPU (docs/results.md, "A layout per env and a cost near obstacles"): trained 320 000
         # steps on pool4, its last checkpoint reached 200 of 200 in both scenarios of pool4 and of
         # pool4-test for 6 seeds of 6 at session 18's code, and solved pool4-test for 7 of 9 at session
-        # 19's (pool4: 100 % for all; ~18-21 min a run, three runs beside each other on the 2 cores).
+        # 19's; trained on to 480 000 steps all 9 did, and 6 seeds of 6 run 480 000 steps from the
+        # start reached 200 of 200 in every cell of both worlds (~21 min a run, two beside each other
+        # on the 2 cores; docs/results.md, "Training on to 480 000 steps"). Train it 480 000 steps.
         "env": {
             "task": {
                 "pose": "paper_vel",  # the pose vector with the body velocity (a stall shows)
