@@ -51,7 +51,7 @@ from torch import Tensor
 
 from cuprl.errors import ConfigError
 from cuprl.sim.geometry import EPS_T, SceneGeometry
-from cuprl.sim.prisms import RowGeometry, UprightPrisms
+from cuprl.sim.prisms import RowGeometry, UprightPrisms, UprightScene
 
 
 @dataclass(frozen=True)
@@ -134,17 +134,24 @@ class RangeSensor:
     """Reads N range sensors of one world at once.
 
     Args:
-        geometry: the world's geometry, or one world per env row (:class:`~cuprl.sim.prisms.RowGeometry`).
+        geometry: the world's geometry, its stacked prisms (:class:`~cuprl.sim.prisms.UprightScene`, whose
+            stacks the sensor then shares), or one world per env row (:class:`~cuprl.sim.prisms.RowGeometry`).
         cfg: the sensor (``cfg.enabled`` is the simulator's business; a sensor built here always reads).
         device: where the readings are computed.
     """
 
     def __init__(
         self,
-        geometry: SceneGeometry | RowGeometry,
+        geometry: SceneGeometry | UprightScene | RowGeometry,
         cfg: RangeSensorConfig,
         device: torch.device | str = "cpu",
     ) -> None:
+        if isinstance(geometry, UprightScene):  # its stacks, not a second copy of them
+            geometry, prisms = geometry.scene, geometry.prisms
+        elif isinstance(geometry, RowGeometry):
+            prisms = geometry.prisms
+        else:
+            prisms = UprightPrisms.of(geometry, device)
         self.geometry = geometry
         self.cfg = cfg
         self.device = torch.device(device)
@@ -159,9 +166,7 @@ class RangeSensor:
         self._sin = (level * angles.sin()).flatten().to(torch.float32)
         rays = angles.numel()
         self._up = rows.sin()[:, None].expand(-1, rays).flatten().to(torch.float32)  # 0 for a level row
-        self._prisms = (
-            geometry.prisms if isinstance(geometry, RowGeometry) else UprightPrisms.of(geometry, self.device)
-        )
+        self._prisms = prisms
 
     @property
     def num_beams(self) -> int:

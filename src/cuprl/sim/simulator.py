@@ -264,14 +264,15 @@ class Simulator:
         self.stereo = StereoDepth(world, cfg.camera, cfg.stereo, self.device, cfg.compile) if stereo else None
         self.geometry = self.camera.geometry
         # What answers the distance queries (clearance, collisions, start and goal draws): the scene, or
-        # its stacked prisms where every obstacle is an upright one (the same distances, fewer ops).
+        # its stacked prisms where every obstacle is an upright one (the same distances, fewer ops),
+        # which the range sensor's beams share.
         self.distances: SceneGeometry | UprightScene | RowGeometry = distance_geometry(
             self.geometry, self.device
         )
         # The camera object is built even when it is off: it holds the water and materials that the
         # per-episode appearance (kept in the state) is drawn from; building it renders nothing.
         self.range_sensor = (
-            RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
+            RangeSensor(self.distances, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
         )
 
     def set_worlds(self, worlds: Sequence[World]) -> None:
@@ -305,7 +306,7 @@ class Simulator:
             [SceneGeometry.from_world(w) for w in worlds], self.device
         )
         self.range_sensor = (
-            RangeSensor(self.geometry, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
+            RangeSensor(self.distances, cfg.range_sensor, self.device) if cfg.range_sensor.enabled else None
         )
 
     def _check_limits(self, world: World) -> None:
